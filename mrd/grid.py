@@ -1,0 +1,85 @@
+"""Occupancy grids with the paper's three cell states.
+
+Section 2.2 of the paper: "a vertex is either unknown, free, or entirely occupied by obstacles".
+Planners use the *freespace assumption* of D* Lite (Koenig & Likhachev 2005): an UNKNOWN cell is planned
+through as if free until a sensor says otherwise.
+
+Coordinates: a cell is ``(x, y)`` = (column, row), row 0 at the top, as in MovingAI files. The state
+array is indexed ``[y, x]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TypeAlias
+
+import numpy as np
+import numpy.typing as npt
+
+from mrd.errors import ScenarioError
+
+Cell: TypeAlias = tuple[int, int]
+"""A grid cell ``(x, y)``: column, row; row 0 is the top (north)."""
+
+FREE = np.uint8(0)
+OBSTACLE = np.uint8(1)
+UNKNOWN = np.uint8(2)
+
+CellStates: TypeAlias = npt.NDArray[np.uint8]
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A rectangular grid of cell states (FREE, OBSTACLE, UNKNOWN), indexed ``[y, x]``.
+
+    The array is made read-only so that a Grid can be shared between robots safely; beliefs that change
+    are copies owned by whoever changes them.
+    """
+
+    states: CellStates
+
+    def __post_init__(self) -> None:
+        arr = np.array(self.states, dtype=np.uint8, copy=True)
+        if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+            raise ScenarioError(f"a grid needs at least one row and one column, got shape {arr.shape}")
+        if arr.max(initial=0) > 2:
+            raise ScenarioError("grid states must be FREE (0), OBSTACLE (1) or UNKNOWN (2)")
+        arr.setflags(write=False)
+        object.__setattr__(self, "states", arr)
+
+    @property
+    def width(self) -> int:
+        return int(self.states.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.states.shape[0])
+
+    def in_bounds(self, cell: Cell) -> bool:
+        x, y = cell
+        return 0 <= x < self.width and 0 <= y < self.height
+
+    def state(self, cell: Cell) -> int:
+        x, y = cell
+        return int(self.states[y, x])
+
+    def is_obstacle(self, cell: Cell) -> bool:
+        return self.state(cell) == OBSTACLE
+
+    def obstacles(self) -> npt.NDArray[np.bool_]:
+        """Boolean ``[y, x]`` mask of cells known to be blocked."""
+        return np.asarray(self.states == OBSTACLE)
+
+    def check_free_cell(self, cell: Cell, what: str) -> None:
+        """Raise a ScenarioError unless ``cell`` is inside the grid and not a known obstacle."""
+        x, y = cell
+        if not self.in_bounds(cell):
+            raise ScenarioError(f"{what} ({x},{y}) is outside the {self.width}x{self.height} map")
+        if self.is_obstacle(cell):
+            raise ScenarioError(f"{what} ({x},{y}) is on an obstacle")
+
+    @classmethod
+    def from_obstacles(cls, blocked: npt.ArrayLike) -> Grid:
+        """A fully known grid from a boolean ``[y, x]`` obstacle mask."""
+        mask = np.asarray(blocked, dtype=bool)
+        return cls(np.where(mask, OBSTACLE, FREE).astype(np.uint8))

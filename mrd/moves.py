@@ -1,0 +1,133 @@
+"""Move model: connectivity, edge costs, corner cutting, heuristics and tie-breaks.
+
+Directions are numbered clockwise from north, with y growing downwards (row 0 = north)::
+
+    7 0 1        NW N NE
+    6 . 2        W  .  E
+    5 4 3        SW S SE
+
+A heading is one of these numbers. Turning right (clockwise) adds 1 modulo 8.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol, TypeAlias
+
+CostModel: TypeAlias = Literal["unit", "octile"]
+Heading: TypeAlias = int
+
+DIRECTIONS: tuple[tuple[int, int], ...] = (
+    (0, -1),  # 0 N
+    (1, -1),  # 1 NE
+    (1, 0),  # 2 E
+    (1, 1),  # 3 SE
+    (0, 1),  # 4 S
+    (-1, 1),  # 5 SW
+    (-1, 0),  # 6 W
+    (-1, -1),  # 7 NW
+)
+DIRECTION_NAMES: tuple[str, ...] = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
+SQRT2 = math.sqrt(2.0)
+
+
+def direction_of(dx: int, dy: int) -> Heading:
+    """The direction number of a unit step ``(dx, dy)`` (each in -1, 0, 1, not both 0)."""
+    return DIRECTIONS.index((dx, dy))
+
+
+def snap_heading(dx: float, dy: float) -> Heading:
+    """The direction of the vector ``(dx, dy)`` snapped to the nearest of the 8 directions.
+
+    Used for a robot's initial heading (start -> goal). Exact half-way angles (22.5 deg off an axis
+    cannot occur on integer vectors, but 45-degree bisectors of e.g. (2, 1) can round either way) are
+    resolved by Python's round-half-even on the octant index, which is deterministic.
+    """
+    if dx == 0 and dy == 0:
+        return 0
+    # angle measured clockwise from north with y down: north = (0, -1)
+    angle = math.atan2(dx, -dy)
+    return int(round(angle / (math.pi / 4))) % 8
+
+
+def turn_amount(heading: Heading, direction: Heading) -> int:
+    """Signed turn in 45-degree steps from ``heading`` to ``direction``: +1 right, -1 left, 4 = U-turn."""
+    d = (direction - heading) % 8
+    return d if d <= 4 else d - 8
+
+
+class TieBreak(Protocol):
+    """Orders the directions to try first when successors are equally good."""
+
+    def order(self, heading: Heading | None) -> Sequence[Heading]: ...
+
+
+@dataclass(frozen=True)
+class FixedOrder:
+    """Ties go to the first direction in N, NE, E, SE, S, SW, W, NW order, whatever the heading."""
+
+    def order(self, heading: Heading | None) -> Sequence[Heading]:
+        return (0, 1, 2, 3, 4, 5, 6, 7)
+
+
+_HEADING_ORDERS: tuple[tuple[Heading, ...], ...] = tuple(
+    tuple((h + t) % 8 for t in (0, 1, -1, 2, -2, 3, -3, 4)) for h in range(8)
+)
+
+
+@dataclass(frozen=True)
+class SmallestTurn:
+    """Ties go to the smallest turn from the current heading, then to the right-hand (clockwise) turn.
+
+    This is the tie-break the MR-D* Lite planner uses (docs/decisions.md): a robot keeps going straight
+    among equally short continuations, which is what the paper's worked example shows.
+    """
+
+    def order(self, heading: Heading | None) -> Sequence[Heading]:
+        if heading is None:
+            return _HEADING_ORDERS[0]
+        return _HEADING_ORDERS[heading % 8]
+
+
+@dataclass(frozen=True)
+class MoveModel:
+    """How robots move: 8- or 4-connected, unit or octile costs, corner cutting or not.
+
+    * ``unit``: every move costs 1; heuristic Chebyshev (eq. 4 of the paper).
+    * ``octile``: straight 1, diagonal sqrt(2); heuristic octile distance (MovingAI's model).
+    * ``corner_cutting=False``: a diagonal move needs both orthogonally adjacent cells free (MovingAI).
+    * ``connectivity=4``: only N, E, S, W (heuristic Manhattan); ``cost`` then makes no difference.
+    """
+
+    cost: CostModel = "unit"
+    corner_cutting: bool = False
+    connectivity: Literal[4, 8] = 8
+
+    def __post_init__(self) -> None:
+        if self.cost not in ("unit", "octile"):
+            raise ValueError(f"cost must be 'unit' or 'octile', not {self.cost!r}")
+        if self.connectivity not in (4, 8):
+            raise ValueError(f"connectivity must be 4 or 8, not {self.connectivity!r}")
+
+    @property
+    def directions(self) -> tuple[Heading, ...]:
+        return (0, 1, 2, 3, 4, 5, 6, 7) if self.connectivity == 8 else (0, 2, 4, 6)
+
+    @property
+    def diagonal_cost(self) -> float:
+        return SQRT2 if self.cost == "octile" else 1.0
+
+    def step_cost(self, direction: Heading) -> float:
+        return self.diagonal_cost if direction % 2 == 1 else 1.0
+
+    def heuristic(self, dx: int, dy: int) -> float:
+        """Admissible and consistent distance estimate for a displacement ``(dx, dy)``."""
+        ax, ay = abs(dx), abs(dy)
+        if self.connectivity == 4:
+            return float(ax + ay)
+        if self.cost == "unit":
+            return float(max(ax, ay))
+        lo, hi = (ax, ay) if ax < ay else (ay, ax)
+        return hi + (SQRT2 - 1.0) * lo
