@@ -23,10 +23,13 @@ Action: TypeAlias = Literal["move", "wait", "at_goal", "stopped"]
 """move: changed cell; wait: stayed this step (see ``wait_reason``); at_goal: stays at its goal and no
 longer plans; stopped: announced "no path" because of obstacles (section 3.3) and stays put."""
 
-ConflictKind: TypeAlias = Literal["CST1", "CST2", "CST3", "CST4", "CST5", "crowding", "adjacent"]
+ConflictKind: TypeAlias = Literal["CST1", "CST2", "CST3", "CST4", "CST5", "crowding", "adjacent", "crossing"]
 
 ROBOT_ACTIONS: tuple[Action, ...] = ("move", "wait", "at_goal", "stopped")
-CONFLICT_KINDS: tuple[ConflictKind, ...] = ("CST1", "CST2", "CST3", "CST4", "CST5", "crowding", "adjacent")
+CONFLICT_KINDS: tuple[ConflictKind, ...] = (
+    "CST1", "CST2", "CST3", "CST4", "CST5", "crowding", "adjacent", "crossing",
+)  # fmt: skip
+"""``crossing`` is mrd's one extension to the paper (docs/decisions.md); the others are the paper's."""
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,73 @@
+"""What the grid planners share: one RobotAgent per robot, and turning their state into StepRecords.
+
+A planner's ``decide(step)`` runs its per-step logic and returns the StepRecord (with every robot's
+chosen next cell); ``apply(record)`` then moves all robots at once (synchronous moves).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from mrd.events import ConflictEvent, RobotStep, StepRecord
+from mrd.grid import Cell
+from mrd.robot import ACTIVE, AT_GOAL, STOPPED, RobotAgent
+from mrd.scenario import Scenario
+
+PATH_CAP = 64
+"""Planned paths in step records are cut to this many cells (the recording stays small)."""
+
+StepReport = tuple[tuple[Cell, ...], float, int]
+"""Per planning robot: (cells discovered, seconds spent planning, expansions)."""
+
+
+class GridPlanner(ABC):
+    name = "base"
+
+    def __init__(self, scenario: Scenario, capture_fields: bool = False) -> None:
+        self.scenario = scenario
+        self.truth = scenario.truth
+        self.capture_fields = capture_fields
+        self.robots = [RobotAgent(i, spec, scenario) for i, spec in enumerate(scenario.robots)]
+
+    @abstractmethod
+    def decide(self, step: int) -> StepRecord:
+        """Plan one step for every robot; robots do not move until ``apply``."""
+
+    def finish_step(
+        self, step: int, reports: dict[int, StepReport], conflicts: list[ConflictEvent], wait_reason: str
+    ) -> StepRecord:
+        out = []
+        for r in self.robots:
+            discovered, seconds, expansions = reports.get(r.index, ((), 0.0, 0))
+            nxt = r.next_move()
+            if r.status == AT_GOAL:
+                action, target, reason = "at_goal", r.pos, ""
+            elif r.status == STOPPED:
+                action, target, reason = "stopped", r.pos, ""
+            elif nxt is None:
+                action, target, reason = "wait", r.pos, wait_reason
+            else:
+                action, target, reason = "move", nxt[0], ""
+            path = tuple(r.dstar.path(r.heading, PATH_CAP)) if r.status == ACTIVE else (r.pos,)
+            out.append(
+                RobotStep(
+                    robot=r.index,
+                    position=r.pos,
+                    heading=r.heading,
+                    next_position=target,
+                    action=action,  # type: ignore[arg-type]
+                    wait_reason=reason,
+                    auvs=tuple(r.temp.values()),
+                    planned_path=path,
+                    discovered=discovered,
+                    keys=r.keys(expansions),
+                    replan_us=seconds * 1e6,
+                    g_field=r.dstar.g_field() if self.capture_fields else None,
+                    rhs_field=r.dstar.rhs_field() if self.capture_fields else None,
+                )
+            )
+        return StepRecord(step, tuple(out), tuple(conflicts))
+
+    def apply(self, record: StepRecord) -> None:
+        for r, rs in zip(self.robots, record.robots, strict=True):
+            r.advance(rs.next_position)

@@ -1,0 +1,114 @@
+"""One robot's own state in a multi-robot run: position, heading, belief map, D* Lite search and the
+cells temporarily blocked for it (AUVs). Planners own a list of these; nothing here is shared.
+
+A robot's D* Lite sees a cell as blocked when its belief says OBSTACLE or the cell is a temporary block.
+Unknown cells are planned through (freespace assumption) until the robot's sensors see them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from mrd.dstar_lite import DStarLite
+from mrd.events import AuvCell, DStarKeys
+from mrd.grid import OBSTACLE, UNKNOWN, Cell
+from mrd.moves import Heading, SmallestTurn, TieBreak, direction_of, snap_heading
+from mrd.scenario import TRUTH_HIDDEN, RobotSpec, Scenario
+
+ACTIVE, AT_GOAL, STOPPED = "active", "at_goal", "stopped"
+
+
+class RobotAgent:
+    def __init__(self, index: int, spec: RobotSpec, scenario: Scenario, tie_break: TieBreak | None = None):
+        self.index = index
+        self.id = spec.id
+        self.start = spec.start
+        self.goal = spec.goal
+        self.pos: Cell = spec.start
+        self.heading: Heading = snap_heading(spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1])
+        self.belief: npt.NDArray[np.uint8] = scenario.initial_belief().states.copy()
+        self.dstar = DStarLite(
+            self.belief == OBSTACLE, spec.start, spec.goal, scenario.model, tie_break or SmallestTurn()
+        )
+        self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
+        self.temp: dict[Cell, AuvCell] = {}
+        self.status = AT_GOAL if spec.start == spec.goal else ACTIVE
+        self._w, self._h = scenario.width, scenario.height
+
+    # ---- sensing -------------------------------------------------------------------------------
+    def sense(self, truth: npt.NDArray[np.uint8], radius: int) -> tuple[Cell, ...]:
+        """Look at the (2r+1)^2 window: unknown cells become known; returns new obstacles, row-major."""
+        x, y = self.pos
+        y0, y1 = max(0, y - radius), min(self._h, y + radius + 1)
+        x0, x1 = max(0, x - radius), min(self._w, x + radius + 1)
+        window = self.belief[y0:y1, x0:x1]
+        unknown = window == UNKNOWN
+        if not unknown.any():
+            return ()
+        hidden = truth[y0:y1, x0:x1] == TRUTH_HIDDEN
+        found = unknown & hidden
+        window[unknown & ~hidden] = 0  # FREE
+        window[found] = OBSTACLE
+        cells = tuple((int(cx) + x0, int(cy) + y0) for cy, cx in zip(*np.nonzero(found), strict=True))
+        for c in cells:
+            self.dstar.set_blocked(c, True)
+        return cells
+
+    # ---- temporary blocks (AUVs) ---------------------------------------------------------------
+    def clear_temp(self) -> None:
+        """Line 30 of Fig. 40: all AUVs set for this robot before are cleared."""
+        for c in self.temp:
+            self.dstar.set_blocked(c, bool(self.belief[c[1], c[0]] == OBSTACLE))
+        self.temp.clear()
+
+    def add_temp(self, cells: tuple[Cell, ...], template: str, source: int) -> tuple[Cell, ...]:
+        """Block cells for this robot; its own cell and off-map cells are skipped. Returns those added."""
+        added = []
+        for c in cells:
+            if c == self.pos or not (0 <= c[0] < self._w and 0 <= c[1] < self._h):
+                continue
+            if c not in self.temp:
+                self.temp[c] = AuvCell(c, template, source)
+                self.dstar.set_blocked(c, True)
+            added.append(c)
+        return tuple(added)
+
+    # ---- plan ----------------------------------------------------------------------------------
+    def next_move(self) -> tuple[Cell, Heading] | None:
+        """Where the current plan goes next (ties: smallest turn, then right); None when not moving."""
+        if self.status != ACTIVE:
+            return None
+        return self.dstar.next_move(self.heading)
+
+    def next_cell(self) -> Cell:
+        """p_{c+1}: the next cell of the current plan, or the current cell when the robot will not move."""
+        nxt = self.next_move()
+        return self.pos if nxt is None else nxt[0]
+
+    def moving_heading(self, next_cell: Cell) -> Heading:
+        """The direction the robot is going: towards ``next_cell``, or its last heading if staying."""
+        if next_cell == self.pos:
+            return self.heading
+        return direction_of(next_cell[0] - self.pos[0], next_cell[1] - self.pos[1])
+
+    def keys(self, expansions: int) -> DStarKeys:
+        d = self.dstar
+        return DStarKeys(
+            km=d.km,
+            start_key=d.start_key(),
+            top_key=d.top_key(),
+            queue_size=d.queue_size,
+            expansions=expansions,
+            g_start=d.g(self.pos),
+            rhs_start=d.rhs(self.pos),
+        )
+
+    # ---- move ----------------------------------------------------------------------------------
+    def advance(self, cell: Cell) -> None:
+        if cell != self.pos:
+            self.heading = direction_of(cell[0] - self.pos[0], cell[1] - self.pos[1])
+            self.pos = cell
+            self.dstar.move_start(cell)
+        if self.pos == self.goal and self.status == ACTIVE:
+            self.status = AT_GOAL

@@ -1,0 +1,302 @@
+"""Scenarios: a map, robots in priority order and run settings (docs/scenario-format.md).
+
+Sources: TOML scenario files, the built-in ones shipped in ``datasets/`` (``paper/worked-example``...),
+and MovingAI ``.map`` + ``.scen`` pairs (the first N rows become N robots in that priority order).
+
+The map of a scenario is its ground truth, a ``[y, x]`` uint8 array: ``TRUTH_FREE`` (0),
+``TRUTH_KNOWN`` (1, an obstacle every robot knows in advance), ``TRUTH_HIDDEN`` (2, an obstacle that
+exists but is absent from every robot's belief until sensed).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from mrd.builtin import datasets_root
+from mrd.errors import MapFormatError, MrdError, ScenarioError
+from mrd.grid import FREE, OBSTACLE, UNKNOWN, Cell, Grid
+from mrd.moves import MoveModel
+
+TRUTH_FREE = np.uint8(0)
+TRUTH_KNOWN = np.uint8(1)
+TRUTH_HIDDEN = np.uint8(2)
+
+DEFAULT_SENSING_RADIUS = 3
+"""The paper's 48 cells around the robot: a 7x7 window."""
+DEFAULT_MAX_STEPS = 500
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    id: str
+    start: Cell
+    goal: Cell
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    truth: npt.NDArray[np.uint8]
+    robots: tuple[RobotSpec, ...]
+    description: str = ""
+    cost: str = "unit"
+    corner_cutting: bool = False
+    connectivity: int = 8
+    sensing_radius: int = DEFAULT_SENSING_RADIUS
+    max_steps: int = DEFAULT_MAX_STEPS
+    seed: int = 0
+    source: str = ""
+    extra: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        truth = np.array(self.truth, dtype=np.uint8, copy=True)
+        truth.setflags(write=False)
+        object.__setattr__(self, "truth", truth)
+        validate_scenario(self)
+
+    @property
+    def width(self) -> int:
+        return int(self.truth.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.truth.shape[0])
+
+    @property
+    def model(self) -> MoveModel:
+        return MoveModel(cost=self.cost, corner_cutting=self.corner_cutting, connectivity=self.connectivity)  # type: ignore[arg-type]
+
+    def obstacles(self) -> npt.NDArray[np.bool_]:
+        """Every real obstacle (known or hidden), ``[y, x]``: what the validator checks against."""
+        return np.asarray(self.truth != TRUTH_FREE)
+
+    def initial_belief(self) -> Grid:
+        """What every robot knows at the start: known obstacles; hidden ones are UNKNOWN."""
+        states = np.full(self.truth.shape, FREE, dtype=np.uint8)
+        states[self.truth == TRUTH_KNOWN] = OBSTACLE
+        states[self.truth == TRUTH_HIDDEN] = UNKNOWN
+        return Grid(states)
+
+
+def validate_scenario(sc: Scenario) -> None:
+    """Clear errors for scenarios that cannot be run (raises ScenarioError)."""
+    where = f"{sc.source or sc.name}: "
+    if sc.truth.ndim != 2 or sc.truth.size == 0:
+        raise ScenarioError(f"{where}the map is empty")
+    if sc.truth.max(initial=0) > 2:
+        raise ScenarioError(f"{where}map values must be 0 (free), 1 (obstacle) or 2 (hidden obstacle)")
+    if sc.cost not in ("unit", "octile"):
+        raise ScenarioError(f"{where}cost must be 'unit' or 'octile', not {sc.cost!r}")
+    if sc.connectivity not in (4, 8):
+        raise ScenarioError(f"{where}connectivity must be 4 or 8, not {sc.connectivity!r}")
+    if sc.sensing_radius < 1:
+        raise ScenarioError(
+            f"{where}sensing_radius must be at least 1 (a robot must see a hidden obstacle before it "
+            f"could step into it), got {sc.sensing_radius}"
+        )
+    if sc.max_steps < 1:
+        raise ScenarioError(f"{where}max_steps must be at least 1, got {sc.max_steps}")
+    if not sc.robots:
+        raise ScenarioError(f"{where}a scenario needs at least one robot")
+    h, w = sc.truth.shape
+    ids: set[str] = set()
+    starts: dict[Cell, str] = {}
+    goals: dict[Cell, str] = {}
+    for r in sc.robots:
+        if r.id in ids:
+            raise ScenarioError(f"{where}duplicate robot id {r.id!r}")
+        ids.add(r.id)
+        for what, cell, seen in (("start", r.start, starts), ("goal", r.goal, goals)):
+            x, y = cell
+            if not (0 <= x < w and 0 <= y < h):
+                raise ScenarioError(f"{where}robot {r.id}: {what} ({x},{y}) is outside the {w}x{h} map")
+            if sc.truth[y, x] != TRUTH_FREE:
+                raise ScenarioError(f"{where}robot {r.id}: {what} ({x},{y}) is on an obstacle")
+            if cell in seen:
+                raise ScenarioError(f"{where}robots {seen[cell]} and {r.id} have the same {what} ({x},{y})")
+            seen[cell] = r.id
+
+
+# ---- TOML ------------------------------------------------------------------------------------------
+_TOP_KEYS = {
+    "name": str, "description": str, "cost": str, "corner_cutting": bool, "connectivity": int,
+    "sensing_radius": int, "max_steps": int, "seed": int, "map": dict, "robots": list,
+}  # fmt: skip
+_MAP_KEYS = {"rows", "file", "hidden"}
+_ROBOT_KEYS = {"id", "start", "goal"}
+
+
+def _type_name(t: type) -> str:
+    return {str: "a string", bool: "true or false", int: "an integer", dict: "a table", list: "a list"}[t]
+
+
+def _cell(value: Any, what: str, src: str) -> Cell:
+    if (
+        not isinstance(value, list)
+        or len(value) != 2
+        or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ):
+        raise ScenarioError(f"{src}: {what} must be [x, y] with two integers, got {value!r}")
+    return (int(value[0]), int(value[1]))
+
+
+def parse_scenario(data: dict[str, Any], source: str, base_dir: Path | None = None) -> Scenario:
+    """A Scenario from parsed TOML; ``base_dir`` resolves ``map.file``."""
+    for key, value in data.items():
+        if key not in _TOP_KEYS:
+            raise ScenarioError(f"{source}: unknown key {key!r} (known: {', '.join(sorted(_TOP_KEYS))})")
+        want = _TOP_KEYS[key]
+        if not isinstance(value, want) or (want is int and isinstance(value, bool)):
+            raise ScenarioError(f"{source}: {key} must be {_type_name(want)}, got {value!r}")
+    for key in ("map", "robots"):
+        if key not in data:
+            raise ScenarioError(f"{source}: missing [{key}]" if key == "map" else f"{source}: no [[robots]]")
+    truth = _parse_map_table(data["map"], source, base_dir)
+    robots = []
+    for k, entry in enumerate(data["robots"], start=1):
+        if not isinstance(entry, dict):
+            raise ScenarioError(f"{source}: robots entry {k} must be a table")
+        unknown = set(entry) - _ROBOT_KEYS
+        if unknown:
+            raise ScenarioError(f"{source}: robot {k}: unknown key {sorted(unknown)[0]!r}")
+        rid = entry.get("id", f"R{k}")
+        if not isinstance(rid, str) or not rid or "/" in rid:
+            raise ScenarioError(f"{source}: robot {k}: id must be a non-empty string without '/'")
+        if "start" not in entry or "goal" not in entry:
+            raise ScenarioError(f"{source}: robot {rid}: needs both start and goal")
+        robots.append(
+            RobotSpec(rid, _cell(entry["start"], f"robot {rid} start", source),
+                      _cell(entry["goal"], f"robot {rid} goal", source))
+        )  # fmt: skip
+    name = data.get("name") or Path(source).stem
+    return Scenario(
+        name=name,
+        truth=truth,
+        robots=tuple(robots),
+        description=data.get("description", ""),
+        cost=data.get("cost", "unit"),
+        corner_cutting=data.get("corner_cutting", False),
+        connectivity=data.get("connectivity", 8),
+        sensing_radius=data.get("sensing_radius", DEFAULT_SENSING_RADIUS),
+        max_steps=data.get("max_steps", DEFAULT_MAX_STEPS),
+        seed=data.get("seed", 0),
+        source=source,
+    )
+
+
+def _parse_map_table(table: dict[str, Any], source: str, base_dir: Path | None) -> npt.NDArray[np.uint8]:
+    from mrd.ascii_map import parse_ascii
+    from mrd.movingai import read_map
+
+    unknown = set(table) - _MAP_KEYS
+    if unknown:
+        raise ScenarioError(f"{source}: [map] has unknown key {sorted(unknown)[0]!r}")
+    if ("rows" in table) == ("file" in table):
+        raise ScenarioError(f"{source}: [map] needs exactly one of rows = [...] or file = \"...\"")
+    if "rows" in table:
+        rows = table["rows"]
+        if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
+            raise ScenarioError(f"{source}: map.rows must be a non-empty list of strings")
+        grid, hidden = parse_ascii(rows, source)
+    else:
+        fname = table["file"]
+        if not isinstance(fname, str):
+            raise ScenarioError(f"{source}: map.file must be a string")
+        path = Path(fname) if base_dir is None else base_dir / fname
+        grid = read_map(path)
+        hidden = np.zeros((grid.height, grid.width), dtype=bool)
+    truth = np.where(grid.obstacles(), TRUTH_KNOWN, TRUTH_FREE).astype(np.uint8)
+    truth[hidden] = TRUTH_HIDDEN
+    for k, value in enumerate(table.get("hidden", []), start=1):
+        x, y = _cell(value, f"map.hidden entry {k}", source)
+        if not (0 <= x < grid.width and 0 <= y < grid.height):
+            raise ScenarioError(f"{source}: map.hidden entry {k} ({x},{y}) is outside the map")
+        truth[y, x] = TRUTH_HIDDEN
+    return truth
+
+
+def read_scenario(path: str | Path) -> Scenario:
+    p = Path(path)
+    if not p.is_file():
+        raise MrdError(f"{p}: no such scenario file")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise MapFormatError(f"not valid TOML: {exc}", str(p)) from None
+    except UnicodeDecodeError:
+        raise MapFormatError("not a UTF-8 text file", str(p)) from None
+    return parse_scenario(data, str(p), p.parent)
+
+
+# ---- built-in scenarios ----------------------------------------------------------------------------
+def list_scenarios(pattern: str = "*") -> list[str]:
+    """Names of built-in scenarios (``paper/worked-example``...), sorted; a glob or suite name filters."""
+    root = datasets_root()
+    names = sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.toml"))
+    if pattern in {n.split("/")[0] for n in names}:
+        pattern = f"{pattern}/*"
+    return [n for n in names if fnmatch.fnmatchcase(n, pattern)]
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A scenario file path, or the name of a built-in one."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        return read_scenario(p)
+    builtin = datasets_root() / f"{name_or_path}.toml"
+    if builtin.is_file():
+        sc = read_scenario(builtin)
+        return _renamed(sc, str(name_or_path))
+    if p.exists():
+        return read_scenario(p)
+    raise MrdError(f"no scenario file or built-in scenario named {str(name_or_path)!r} (see `mrd scenarios`)")
+
+
+def _renamed(sc: Scenario, name: str) -> Scenario:
+    from dataclasses import replace
+
+    return replace(sc, name=name)
+
+
+# ---- MovingAI --------------------------------------------------------------------------------------
+def movingai_scenario(
+    map_path: str | Path,
+    scen_path: str | Path,
+    agents: int,
+    *,
+    cost: str = "unit",
+    corner_cutting: bool = False,
+    sensing_radius: int = DEFAULT_SENSING_RADIUS,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    seed: int = 0,
+) -> Scenario:
+    """The first ``agents`` rows of a .scen as robots R1..RN in that priority order; all obstacles known."""
+    from mrd.movingai import read_map, read_scen
+
+    grid = read_map(map_path)
+    rows = read_scen(scen_path)
+    if agents < 1:
+        raise ScenarioError(f"--agents must be at least 1, got {agents}")
+    if agents > len(rows):
+        raise ScenarioError(f"{scen_path}: asks for {agents} agents but the file has {len(rows)} rows")
+    first = rows[0]
+    if (first.width, first.height) != (grid.width, grid.height):
+        raise ScenarioError(
+            f"{scen_path}: made for a {first.width}x{first.height} map, but {map_path} is "
+            f"{grid.width}x{grid.height}"
+        )
+    truth = np.where(grid.obstacles(), TRUTH_KNOWN, TRUTH_FREE).astype(np.uint8)
+    robots = tuple(RobotSpec(f"R{k + 1}", r.start, r.goal) for k, r in enumerate(rows[:agents]))
+    name = f"{Path(scen_path).stem}-{agents}"
+    return Scenario(
+        name=name, truth=truth, robots=robots, description=f"MovingAI {Path(map_path).name}, first {agents} agents",
+        cost=cost, corner_cutting=corner_cutting, sensing_radius=sensing_radius, max_steps=max_steps, seed=seed,
+        source=str(scen_path),
+    )  # fmt: skip
