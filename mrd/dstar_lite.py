@@ -315,6 +315,8 @@ class DStarLite:
             if gu > ru:
                 g[u] = ru
                 self._remove(u)
+                if blocked[u]:
+                    continue  # only the goal can be blocked and overconsistent: it has no in-edges
                 for _d, off, cost, ca, cb in nbrs:
                     s = u + off
                     if blocked[s] or (ca and (blocked[u + ca] or blocked[u + cb])):

@@ -12,11 +12,18 @@ Each step, robots in priority order (R1 first) run UpdatePath (lines 30-55):
 4. against each lower-priority robot j: CST2 -> AUVT1 of j, else adjacent -> j's cell (lines 51-54);
    replan (line 55).
 
-One extension, on by default and documented in docs/decisions.md: after the checks against the
+Two decisions where the paper is silent, on by default and documented in docs/decisions.md (planner
+``mrdstar-paper`` runs with neither):
+
+* Parked robots (at their goal, or stopped with no path) have no direction of motion, so the conflict
+  types and templates are not applied to them; only the adjacency rule is (their cell is an AUV for a
+  neighbour). Applied literally, a parked robot's AUVT3 "front" cells stay blocked for ever and can
+  shut a neighbour out of its own goal.
+* Crossings: after the checks against the
 higher-priority robots, a robot whose next move would cross a higher-priority robot's diagonal move
 (opposite diagonals of one 2x2 square) makes its next cell an AUV (kind ``crossing``) and replans,
 until no crossing is left or it has no move. The paper's vertex-only collision model does not see such
-crossings; planner ``mrdstar-paper`` runs without this rule.
+crossings.
 
 Then every robot moves to argmin c + g (lines 64-67); one that has no path because of its AUVs waits.
 Lower-priority robots are seen through their plans of the previous step (they have not run UpdatePath
@@ -46,10 +53,12 @@ class MRDStarLite(GridPlanner):
         templates: TemplateSet = PAPER_READING,
         capture_fields: bool = False,
         avoid_crossings: bool = True,
+        parked_as_obstacles: bool = True,
     ) -> None:
         super().__init__(scenario, capture_fields)
         self.templates = templates
         self.avoid_crossings = avoid_crossings
+        self.parked_as_obstacles = parked_as_obstacles
 
     @staticmethod
     def _apply(
@@ -99,7 +108,8 @@ class MRDStarLite(GridPlanner):
             for j in range(i):  # lines 33-46: against higher-priority robots
                 other = robots[j]
                 me_n, o_n = me.next_cell(), other.next_cell()
-                kind = classify(other.pos, o_n, me.pos, me_n)
+                parked = self.parked_as_obstacles and other.status != ACTIVE
+                kind = None if parked else classify(other.pos, o_n, me.pos, me_n)
                 if kind == "CST1":
                     self._apply(me, other, kind, "cell", (o_n,), step, j, i, conflicts)
                 elif kind in ("CST2", "CST3", "CST4"):
@@ -119,7 +129,8 @@ class MRDStarLite(GridPlanner):
             for j in range(i + 1, len(robots)):  # lines 47-55: against lower-priority robots
                 other = robots[j]
                 me_n, o_n = me.next_cell(), other.next_cell()
-                if cst2(me.pos, me_n, other.pos, o_n):
+                parked = self.parked_as_obstacles and other.status != ACTIVE
+                if not parked and cst2(me.pos, me_n, other.pos, o_n):
                     cells = self._template_cells(t_tpl.auvt1, other, o_n)
                     self._apply(me, other, "CST2", "AUVT1", cells, step, i, j, conflicts)
                 elif adjacent(me.pos, other.pos):

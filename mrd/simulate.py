@@ -24,7 +24,9 @@ PlannerFactory = Callable[[Scenario, bool], GridPlanner]
 
 PLANNERS: dict[str, PlannerFactory] = {
     "mrdstar": lambda sc, capture: MRDStarLite(sc, capture_fields=capture),
-    "mrdstar-paper": lambda sc, capture: MRDStarLite(sc, capture_fields=capture, avoid_crossings=False),
+    "mrdstar-paper": lambda sc, capture: MRDStarLite(
+        sc, capture_fields=capture, avoid_crossings=False, parked_as_obstacles=False
+    ),
     "naive": lambda sc, capture: NaivePlanner(sc, capture_fields=capture),
 }
 """Planner names accepted by ``mrd run``/``mrd record``; adapters may register more."""

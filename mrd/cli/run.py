@@ -1,0 +1,116 @@
+"""``mrd run`` and ``mrd scenarios``: run a scenario with a planner and print what happened."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from mrd.cli import app
+from mrd.cli.common import movingai_from_options, scenarios_from_names
+from mrd.errors import MrdError
+from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, list_scenarios, load_scenario
+from mrd.simulate import PLANNERS, RunResult, run
+from mrd.validate import validate
+
+
+def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]:
+    """The JSON object of ``mrd run --json``."""
+    trajs = result.trajectories
+    report = validate(trajs, obstacles, model)
+    robots = []
+    for i, rid in enumerate(result.start.robot_ids):
+        t = trajs[i]
+        length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(t, t[1:], strict=False))
+        robots.append(
+            {
+                "id": rid,
+                "start": list(result.start.starts[i]),
+                "goal": list(result.start.goals[i]),
+                "reached": result.end.reached[i],
+                "no_path": i in result.end.no_path,
+                "moves": sum(1 for a, b in zip(t, t[1:], strict=False) if a != b),
+                "length": round(length, 9),
+                "trajectory": [list(c) for c in t],
+            }
+        )
+    conflicts: dict[str, int] = {}
+    for rec in result.steps:
+        for c in rec.conflicts:
+            conflicts[c.kind] = conflicts.get(c.kind, 0) + 1
+    return {
+        "scenario": result.start.scenario,
+        "planner": result.start.planner,
+        "steps": result.end.steps,
+        "status": result.end.status,
+        "robots": robots,
+        "validation": report.counts(),
+        "conflicts": dict(sorted(conflicts.items())),
+    }
+
+
+@app.command("run")
+def run_command(
+    scenario: Annotated[
+        str | None, typer.Argument(help="A scenario .toml file or a built-in name (see `mrd scenarios`).")
+    ] = None,
+    planner: Annotated[str, typer.Option(help=f"One of: {', '.join(PLANNERS)}.")] = "mrdstar",
+    map_path: Annotated[Path | None, typer.Option("--map", help="MovingAI .map file.")] = None,
+    scen_path: Annotated[Path | None, typer.Option("--scen", help="MovingAI .scen file.")] = None,
+    agents: Annotated[int | None, typer.Option(help="Robots from the first N rows of --scen.")] = None,
+    cost: Annotated[str, typer.Option(help="MovingAI input: unit or octile.")] = "unit",
+    corner_cutting: Annotated[bool, typer.Option(help="MovingAI input: allow cutting corners.")] = False,
+    sensing_radius: Annotated[int, typer.Option(help="MovingAI input: sensing window radius.")] = (
+        DEFAULT_SENSING_RADIUS
+    ),
+    max_steps: Annotated[int, typer.Option(help="MovingAI input: step limit.")] = DEFAULT_MAX_STEPS,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Run a scenario with a planner; report trajectories and the validator's findings."""
+    sc = movingai_from_options(map_path, scen_path, agents, cost, corner_cutting, sensing_radius, max_steps)
+    if sc is not None and scenario is not None:
+        raise MrdError("give either a SCENARIO or --map/--scen/--agents, not both")
+    if sc is None:
+        if scenario is None:
+            raise MrdError("give a SCENARIO (file or built-in name) or --map/--scen/--agents")
+        found = scenarios_from_names([scenario])
+        if len(found) != 1:
+            raise MrdError(f"{scenario!r} names {len(found)} scenarios; `mrd run` takes one (try `mrd record`)")
+        sc = found[0]
+    result = run(sc, planner)
+    summary = run_summary(result, sc.obstacles(), sc.model)
+    if as_json:
+        typer.echo(json.dumps(summary))
+        return
+    typer.echo(f"{summary['scenario']} with {planner}: {summary['status']} after {summary['steps']} steps")
+    typer.echo(f"{'robot':8} {'reached':8} {'moves':>6} {'length':>9}  start -> goal")
+    for r in summary["robots"]:
+        typer.echo(
+            f"{r['id']:8} {('yes' if r['reached'] else 'no'):8} {r['moves']:6d} {r['length']:9.3f}  "
+            f"{tuple(r['start'])} -> {tuple(r['goal'])}" + ("  (no path)" if r["no_path"] else "")
+        )
+    bad = {k: v for k, v in summary["validation"].items() if v}
+    typer.echo("validation: " + (", ".join(f"{k} {v}" for k, v in bad.items()) if bad else "no violations"))
+    if summary["conflicts"]:
+        typer.echo("conflicts: " + ", ".join(f"{k} {v}" for k, v in summary["conflicts"].items()))
+
+
+@app.command("scenarios")
+def scenarios_command(
+    pattern: Annotated[str, typer.Argument(help="A suite name or glob, e.g. paper or 'paper/cst3-*'.")] = "*",
+    long: Annotated[bool, typer.Option("--long", "-l", help="Also print each description.")] = False,
+) -> None:
+    """List the built-in scenarios."""
+    names = list_scenarios(pattern)
+    if not names:
+        raise MrdError(f"no built-in scenario matches {pattern!r}")
+    for name in names:
+        if long:
+            sc = load_scenario(name)
+            first = sc.description.strip().splitlines()[0] if sc.description else ""
+            typer.echo(f"{name:28} {len(sc.robots)} robots {sc.width}x{sc.height}  {first}")
+        else:
+            typer.echo(name)

@@ -1,0 +1,54 @@
+"""Conflict types on hand-made cell configurations (section 3.1), and the AUV templates' cells."""
+
+from __future__ import annotations
+
+from mrd.auv import PAPER_READING
+from mrd.conflicts import adjacent, classify, crossing
+
+
+def test_cst1_both_diagonal_into_one_cell() -> None:
+    assert classify((3, 3), (4, 4), (5, 3), (4, 4)) == "CST1"
+
+
+def test_cst2_higher_enters_lower_cell_lower_goes_elsewhere() -> None:
+    assert classify((5, 8), (5, 7), (5, 7), (6, 7)) == "CST2"
+
+
+def test_cst3_lower_enters_higher_cell_including_swap() -> None:
+    assert classify((5, 8), (5, 7), (5, 7), (5, 8)) == "CST3"  # head-on swap is CST3, not CST2
+    assert classify((5, 8), (6, 8), (5, 6), (5, 7)) is not None
+    assert classify((5, 8), (6, 7), (4, 7), (5, 8)) == "CST3"
+
+
+def test_cst4_adjacent_same_next() -> None:
+    assert classify((5, 3), (5, 4), (6, 3), (5, 4)) == "CST4"
+
+
+def test_cst5_same_next_not_adjacent_not_cst1() -> None:
+    assert classify((5, 8), (5, 7), (4, 6), (5, 7)) == "CST5"
+    assert classify((5, 8), (5, 7), (5, 6), (5, 7)) == "CST5"  # head-on two cells apart
+
+
+def test_crowding_and_none() -> None:
+    assert classify((0, 2), (1, 2), (1, 4), (1, 3)) == "crowding"  # the worked example, step 0
+    assert classify((0, 0), (1, 0), (5, 5), (6, 6)) is None
+
+
+def test_adjacent_and_crossing() -> None:
+    assert adjacent((1, 1), (2, 2)) and not adjacent((1, 1), (1, 1)) and not adjacent((0, 0), (2, 0))
+    assert crossing((5, 5), (6, 6), (6, 5), (5, 6))
+    assert not crossing((5, 5), (6, 6), (6, 6), (5, 5))  # a swap, not a crossing
+    assert not crossing((0, 0), (1, 1), (1, 0), (2, 1))  # parallel diagonals
+
+
+def test_auv_templates_hand_computed() -> None:
+    t = PAPER_READING
+    # R at (5, 5) heading north (0), next (5, 4)
+    assert set(t.auvt1.cells((5, 5), (5, 4), 0)) == {(5, 5), (5, 4), (4, 4), (6, 4)}
+    assert set(t.auvt2.cells((5, 5), (5, 4), 0)) == {(5, 4), (5, 3), (4, 3), (6, 3)}
+    # heading northeast (1), next (6, 4): in front of (6, 4) are (7, 3), (6, 3) (N) and (7, 4) (E)
+    assert set(t.auvt3.cells((5, 5), (6, 4), 1)) == {(6, 4), (7, 3), (6, 3), (7, 4)}
+    # a robot that does not move: the "next" anchor is its own cell
+    assert set(t.auvt2.cells((5, 5), (5, 5), 4)) == {(5, 5), (5, 6), (4, 6), (6, 6)}
+    for tpl in (t.auvt1, t.auvt2, t.auvt3):
+        assert all(len(o) <= 11 for o in tpl.offsets)

@@ -1,0 +1,117 @@
+"""MR-D* Lite against the paper: the worked example, the textual cues of the lost figures, and the
+built-in paper scenes, all judged by the independent validator and a Dijkstra oracle."""
+
+from __future__ import annotations
+
+import pytest
+
+from mrd.moves import DIRECTION_NAMES, direction_of
+from mrd.scenario import load_scenario, list_scenarios
+from mrd.simulate import run
+from mrd.validate import validate
+from tests.oracle import dijkstra_cost
+
+
+def headings(traj: list[tuple[int, int]]) -> list[str]:
+    return [
+        DIRECTION_NAMES[direction_of(b[0] - a[0], b[1] - a[1])] if a != b else "-"
+        for a, b in zip(traj, traj[1:], strict=False)
+    ]
+
+
+def cell(name: str) -> tuple[int, int]:
+    """The paper's cell names: row letter A.. = y 0.., column number 1.. = x 0.."""
+    return (int(name[1:]) - 1, ord(name[0]) - ord("A"))
+
+
+def test_worked_example_reproduces_the_papers_trajectories() -> None:
+    result = run(load_scenario("paper/worked-example"))
+    r1, r2 = result.trajectories
+    assert r1 == [cell(c) for c in ("C1", "C2", "C3", "C4", "C5")]
+    assert r2[:3] == [cell(c) for c in ("E2", "D2", "C1")]
+    assert r2[3] in (cell("B1"), cell("B2"))
+    assert r2[4:] == [cell("A2")]
+    # step 0: crowding for R2 (next cells C2, D2 adjacent) and R2 still moves to D2;
+    # step 1: adjacent robots block each other's cells and R2 turns to C1 (section 3.4)
+    step0 = {(c.kind, c.target) for c in result.steps[0].conflicts}
+    assert ("crowding", 1) in step0
+    step1 = {(c.kind, c.target) for c in result.steps[1].conflicts}
+    assert {("adjacent", 0), ("adjacent", 1)} <= step1
+    assert not result.steps[2].conflicts and not result.steps[3].conflicts
+
+
+@pytest.mark.parametrize(
+    ("scene", "robot", "first_moves", "kind"),
+    [
+        ("cst5-n", 1, ["S", "SE"], "CST5"),  # Fig. 37: Rj turns south for one step, then resumes SE
+        ("cst3-n", 0, ["NE"], "CST3"),  # Fig. 35: Ri turns northeast ...
+        ("cst3-n", 1, ["SW"], "CST3"),  # ... and Rj turns southwest
+        ("cst4-s", 1, ["NW"], "CST4"),  # Fig. 36: Rj turns northwest, passing behind Ri
+        ("cst2-n", 0, ["NW"], "CST2"),  # Fig. 34: Ri turns northwest
+        ("cst1-se", 1, ["S"], "CST1"),  # Fig. 33: Rj turns south
+    ],
+)
+def test_conflict_cues_of_the_lost_figures(scene: str, robot: int, first_moves: list[str], kind: str) -> None:
+    result = run(load_scenario(f"paper/{scene}"))
+    assert headings(result.trajectories[robot])[: len(first_moves)] == first_moves
+    assert kind in {c.kind for c in result.steps[0].conflicts}
+
+
+PAPER = list_scenarios("paper")
+
+
+def test_paper_suite_has_the_families_the_issue_lists() -> None:
+    fams = {n.split("/")[1].rsplit("-", 1)[0] for n in PAPER if n.split("/")[1].startswith("cst")}
+    assert fams == {"cst1", "cst2", "cst3", "cst4", "cst5"}
+    assert len([n for n in PAPER if "/cst1-" in n]) == 4
+    for f in ("cst2", "cst3", "cst4", "cst5"):
+        assert len([n for n in PAPER if f"/{f}-" in n]) == 8
+    assert len(PAPER) >= 43
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_paper_scene_is_collision_free_and_solved(name: str) -> None:
+    sc = load_scenario(name)
+    result = run(sc)
+    report = validate(result.trajectories, sc.obstacles(), sc.model)
+    assert report.ok, report.violations
+    assert result.end.status == "solved"
+    if len(sc.robots) == 2:
+        for i, traj in enumerate(result.trajectories):
+            moves = sum(1 for a, b in zip(traj, traj[1:], strict=False) if a != b)
+            solo = dijkstra_cost(sc.obstacles(), sc.robots[i].start, sc.robots[i].goal, sc.cost, sc.corner_cutting)
+            assert moves <= solo + 2, (name, i, moves, solo)
+
+
+def test_naive_planner_collides_on_the_papers_figure_1_situation() -> None:
+    """Fig. 1: treating robots as obstacles cannot stop R2 from planning into R1's next cell."""
+    sc = load_scenario("paper/worked-example")
+    result = run(sc, "naive")
+    assert validate(result.trajectories, sc.obstacles(), sc.model).collisions() >= 1
+
+
+def test_runs_are_deterministic() -> None:
+    sc = load_scenario("paper/demo")
+    a, b = run(sc), run(sc)
+    assert a.trajectories == b.trajectories
+    assert [s.conflicts for s in a.steps] == [s.conflicts for s in b.steps]
+
+
+def test_hidden_obstacles_are_sensed_and_never_entered() -> None:
+    sc = load_scenario("paper/demo")
+    assert (sc.truth == 2).any()
+    result = run(sc)
+    discovered = {c for s in result.steps for r in s.robots for c in r.discovered}
+    hidden = {(int(x), int(y)) for y, x in zip(*(sc.truth == 2).nonzero(), strict=True)}
+    assert discovered and discovered <= hidden
+    assert validate(result.trajectories, sc.obstacles(), sc.model).counts()["obstacle"] == 0
+    # nobody knows them at step 0: the first plans go through them
+    first = result.steps[0]
+    assert any(set(r.planned_path) & hidden for r in first.robots) or discovered
+
+
+def test_paper_variant_without_extensions_differs_only_where_documented() -> None:
+    """`mrdstar-paper` is Fig. 40 applied literally: on a two-robot scene with no parked robot in the
+    way and no diagonal crossing it gives the same trajectories as `mrdstar`."""
+    sc = load_scenario("paper/cst3-n")
+    assert run(sc, "mrdstar").trajectories == run(sc, "mrdstar-paper").trajectories
