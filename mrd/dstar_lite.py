@@ -19,7 +19,8 @@ fill and touched only when the search reaches it, as the paper's note on lazy in
 (``TopKey < key(start) or rhs(start) > g(start)``), g(start) may stay infinite while rhs(start) is
 finite and correct, so g(start) must not be used for that test.
 
-Ties among equally good successors (within ``TIE_EPS``) are broken by a pluggable ``TieBreak``
+Costs are exact integers internally (``OCTILE_SCALE``), so "equally good" is exact equality. Ties among
+equally good successors are broken by a pluggable ``TieBreak``
 (``mrd.moves``): the first direction in its order for the given heading wins.
 """
 
@@ -36,8 +37,12 @@ from mrd.grid import Cell
 from mrd.moves import DIRECTIONS, FixedOrder, Heading, MoveModel, TieBreak
 
 INF = math.inf
-TIE_EPS = 1e-9
-"""Successor values closer than this are a tie (octile sums of sqrt(2) differ in the last bits)."""
+OCTILE_SCALE = 10**12
+"""Octile costs are integers internally: straight = OCTILE_SCALE, diagonal = round(sqrt(2) * OCTILE_SCALE).
+With floats, equal path costs summed in different orders differ in the last bits; the search then stops
+with some equally short successors not yet expanded (their keys compare 1 ulp too large) and the
+tie-break never sees them. Integer sums are exact and order-free, so ties are real ties. The rounding
+error is below 1e-12 per diagonal move. Unit costs are plain integers (scale 1)."""
 
 Key = tuple[float, float]
 
@@ -67,11 +72,14 @@ class DStarLite:
         n = len(self._blocked)
 
         # neighbour table: (direction, id offset, cost, corner offset a, corner offset b); corners 0 = none
-        nbrs: list[tuple[int, int, float, int, int]] = []
+        octile = self.model.cost == "octile" and self.model.connectivity == 8
+        self._scale = OCTILE_SCALE if octile else 1
+        self._diag = round(math.sqrt(2.0) * OCTILE_SCALE) if octile else 1
+        nbrs: list[tuple[int, int, int, int, int]] = []
         for d in self.model.directions:
             dx, dy = DIRECTIONS[d]
             off = dy * wp + dx
-            cost = self.model.step_cost(d)
+            cost = self._diag if d % 2 == 1 else self._scale
             ca = cb = 0
             if dx != 0 and dy != 0 and not self.model.corner_cutting:
                 ca, cb = dx, dy * wp
@@ -93,15 +101,15 @@ class DStarLite:
         self._inq = bytearray(n)
         self._heap: list[tuple[float, float, int]] = []
         self._qsize = 0
-        self.km = 0.0
+        self._km: float = 0
         self.expansions = 0
         """Vertices expanded (popped and made consistent or underconsistent) since creation."""
         self.last_expansions = 0
         """Vertices expanded by the most recent ``compute_shortest_path`` call."""
         self._pending: set[int] = set()
 
-        self._rhs[self._goal] = 0.0
-        self._push(self._goal, (self._h(self._start, self._goal), 0.0))
+        self._rhs[self._goal] = 0
+        self._push(self._goal, (self._h(self._start, self._goal), 0))
 
     # ---- coordinates ---------------------------------------------------------------------------
     def _id(self, cell: Cell) -> int:
@@ -111,15 +119,17 @@ class DStarLite:
         y, x = divmod(s, self._wp)
         return (x - 1, y - 1)
 
-    def _h(self, a: int, b: int) -> float:
+    def _h(self, a: int, b: int) -> int:
+        """Chebyshev (unit), Manhattan (4-connected) or octile distance, in internal integer units."""
         wp = self._wp
         dx = abs(a % wp - b % wp)
         dy = abs(a // wp - b // wp)
         if self._hmode == 1:
-            return float(dx if dx > dy else dy)
+            return dx if dx > dy else dy
         if self._hmode == 0:
-            return float(dx + dy)
-        return self.model.heuristic(dx, dy)
+            return dx + dy
+        lo, hi = (dx, dy) if dx < dy else (dy, dx)
+        return (hi - lo) * self._scale + lo * self._diag
 
     # ---- public state --------------------------------------------------------------------------
     @property
@@ -135,30 +145,38 @@ class DStarLite:
         """Vertices currently in the priority queue (stale heap entries are not counted)."""
         return self._qsize
 
+    @property
+    def km(self) -> float:
+        """The key modifier k_m (in cost units)."""
+        return self._km / self._scale
+
     def g(self, cell: Cell) -> float:
-        return self._g[self._id(cell)]
+        return self._g[self._id(cell)] / self._scale
 
     def rhs(self, cell: Cell) -> float:
-        return self._rhs[self._id(cell)]
+        return self._rhs[self._id(cell)] / self._scale
 
     def is_blocked(self, cell: Cell) -> bool:
         return bool(self._blocked[self._id(cell)])
 
+    def _public(self, key: tuple[float, float]) -> Key:
+        return (key[0] / self._scale, key[1] / self._scale)
+
     def calc_key(self, cell: Cell) -> Key:
-        return self._key(self._id(cell))
+        return self._public(self._key(self._id(cell)))
 
     def start_key(self) -> Key:
-        return self._key(self._start)
+        return self._public(self._key(self._start))
 
     def top_key(self) -> Key:
         """Smallest key in the queue, ``(inf, inf)`` when it is empty."""
         top = self._top()
-        return (top[0], top[1]) if top is not None else (INF, INF)
+        return self._public((top[0], top[1])) if top is not None else (INF, INF)
 
     @property
     def path_cost(self) -> float:
         """Cost of the current shortest path from start to goal; inf when there is none."""
-        return self._rhs[self._start] if self._start != self._goal else 0.0
+        return self._rhs[self._start] / self._scale if self._start != self._goal else 0.0
 
     @property
     def has_path(self) -> bool:
@@ -173,15 +191,15 @@ class DStarLite:
 
     def _field(self, values: list[float]) -> npt.NDArray[np.float64]:
         arr = np.asarray(values, dtype=np.float64).reshape(self.height + 2, self._wp)
-        return np.ascontiguousarray(arr[1:-1, 1:-1])
+        return np.ascontiguousarray(arr[1:-1, 1:-1]) / self._scale
 
     # ---- queue ---------------------------------------------------------------------------------
-    def _key(self, s: int) -> Key:
+    def _key(self, s: int) -> tuple[float, float]:
         g, r = self._g[s], self._rhs[s]
         m = g if g < r else r
-        return (m + self._h(self._start, s) + self.km, m)
+        return (m + self._h(self._start, s) + self._km, m)
 
-    def _push(self, s: int, key: Key) -> None:
+    def _push(self, s: int, key: tuple[float, float]) -> None:
         if not self._inq[s]:
             self._inq[s] = 1
             self._qsize += 1
@@ -216,7 +234,7 @@ class DStarLite:
         g, r = self._g[s], self._rhs[s]
         if g != r:
             m = g if g < r else r
-            self._push(s, (m + self._h(self._start, s) + self.km, m))
+            self._push(s, (m + self._h(self._start, s) + self._km, m))
         elif self._inq[s]:
             self._inq[s] = 0
             self._qsize -= 1
@@ -270,7 +288,7 @@ class DStarLite:
         diagonals that pass its corner, whose ends are among those neighbours).
         """
         if self._pending:
-            self.km += self._h(self._last, self._start)
+            self._km += self._h(self._last, self._start)
             self._last = self._start
             affected: set[int] = set()
             for s in self._pending:
@@ -303,11 +321,11 @@ class DStarLite:
             gs, rs = g[start], rhs[start]
             ms = gs if gs < rs else rs
             k1, k2, u = top
-            if not ((k1, k2) < (ms + self.km, ms) or rs > gs):
+            if not ((k1, k2) < (ms + self._km, ms) or rs > gs):
                 break
             gu, ru = g[u], rhs[u]
             mu = gu if gu < ru else ru
-            knew = (mu + h(start, u) + self.km, mu)
+            knew = (mu + h(start, u) + self._km, mu)
             if (k1, k2) < knew:
                 self._push(u, knew)
                 continue
@@ -353,7 +371,7 @@ class DStarLite:
             t = s + off
             if blocked[t] or (ca and (blocked[s + ca] or blocked[s + cb])):
                 continue
-            out.append((d, self._cell(t), cost + g[t]))
+            out.append((d, self._cell(t), (cost + g[t]) / self._scale))
         return out
 
     def _argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
@@ -373,7 +391,7 @@ class DStarLite:
             return None
         for d in self.tie_break.order(heading):
             entry = values.get(d)
-            if entry is not None and entry[0] <= best + TIE_EPS:
+            if entry is not None and entry[0] == best:
                 return entry[1], d
         raise AssertionError("tie-break order must list every direction")  # pragma: no cover
 

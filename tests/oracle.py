@@ -43,3 +43,14 @@ def dijkstra_cost(
                 dist[(nx, ny)] = nd
                 heapq.heappush(heap, (nd, (nx, ny)))
     return math.inf
+
+
+def distances_to(blocked: np.ndarray, goal: tuple[int, int], cost: str, corner_cutting: bool) -> dict:
+    """Cost from every reachable cell to ``goal`` (8-connected moves are symmetric, so search from it)."""
+    h, w = blocked.shape
+    return {
+        (x, y): d
+        for y in range(h)
+        for x in range(w)
+        if (d := dijkstra_cost(blocked, goal, (x, y), cost, corner_cutting)) < math.inf
+    }
