@@ -50,7 +50,7 @@ class AuvTemplate:
 
 def _front(heading: Heading) -> Offsets:
     """The anchor cell plus the three cells in front of it: ahead, then ahead -45 deg, ahead +45 deg."""
-    return ((0, 0),) + tuple(DIRECTIONS[(heading + k) % 8] for k in (0, -1, 1))
+    return ((0, 0), *(DIRECTIONS[(heading + k) % 8] for k in (0, -1, 1)))
 
 
 def _table(fn: Callable[[Heading], Offsets]) -> tuple[Offsets, ...]:

@@ -79,6 +79,6 @@ def crossing(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> bool:
     """
     if not (diagonal(hi_c, hi_n) and diagonal(lo_c, lo_n)):
         return False
-    return hi_c == (lo_n[0], lo_c[1]) and hi_n == (lo_c[0], lo_n[1]) or (
+    return (hi_c == (lo_n[0], lo_c[1]) and hi_n == (lo_c[0], lo_n[1])) or (
         hi_c == (lo_c[0], lo_n[1]) and hi_n == (lo_n[0], lo_c[1])
     )

@@ -49,7 +49,7 @@ def snap_heading(dx: float, dy: float) -> Heading:
         return 0
     # angle measured clockwise from north with y down: north = (0, -1)
     angle = math.atan2(dx, -dy)
-    return int(round(angle / (math.pi / 4))) % 8
+    return round(angle / (math.pi / 4)) % 8
 
 
 def turn_amount(heading: Heading, direction: Heading) -> int:

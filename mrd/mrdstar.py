@@ -138,4 +138,3 @@ class MRDStarLite(GridPlanner):
                 me.dstar.update()  # line 55
             reports[i] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
         return self.finish_step(step, reports, conflicts, wait_reason="no_path_auv")
-

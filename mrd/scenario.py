@@ -199,7 +199,7 @@ def _parse_map_table(table: dict[str, Any], source: str, base_dir: Path | None) 
     if unknown:
         raise ScenarioError(f"{source}: [map] has unknown key {sorted(unknown)[0]!r}")
     if ("rows" in table) == ("file" in table):
-        raise ScenarioError(f"{source}: [map] needs exactly one of rows = [...] or file = \"...\"")
+        raise ScenarioError(f'{source}: [map] needs exactly one of rows = [...] or file = "..."')
     if "rows" in table:
         rows = table["rows"]
         if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
@@ -296,7 +296,14 @@ def movingai_scenario(
     robots = tuple(RobotSpec(f"R{k + 1}", r.start, r.goal) for k, r in enumerate(rows[:agents]))
     name = f"{Path(scen_path).stem}-{agents}"
     return Scenario(
-        name=name, truth=truth, robots=robots, description=f"MovingAI {Path(map_path).name}, first {agents} agents",
-        cost=cost, corner_cutting=corner_cutting, sensing_radius=sensing_radius, max_steps=max_steps, seed=seed,
+        name=name,
+        truth=truth,
+        robots=robots,
+        description=f"MovingAI {Path(map_path).name}, first {agents} agents",
+        cost=cost,
+        corner_cutting=corner_cutting,
+        sensing_radius=sensing_radius,
+        max_steps=max_steps,
+        seed=seed,
         source=str(scen_path),
-    )  # fmt: skip
+    )

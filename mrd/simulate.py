@@ -40,7 +40,9 @@ def make_planner(name: str, scenario: Scenario, capture_fields: bool = False) ->
     return factory(scenario, capture_fields)
 
 
-def iter_run(scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False) -> Iterator[Event]:
+def iter_run(
+    scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False
+) -> Iterator[Event]:
     p = make_planner(planner, scenario, capture_fields)
     yield RunStart(
         scenario=scenario.name,

@@ -1,4 +1,5 @@
-"""Independent oracles for tests: a plain Dijkstra written from the move rules, sharing no code with D* Lite."""
+"""Independent oracles for tests: a plain Dijkstra written from the move rules, sharing no code with
+D* Lite."""
 
 from __future__ import annotations
 
@@ -9,7 +10,11 @@ import numpy as np
 
 
 def dijkstra_cost(
-    blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], cost: str, corner_cutting: bool,
+    blocked: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    cost: str,
+    corner_cutting: bool,
     connectivity: int = 8,
 ) -> float:
     """Shortest path cost on a [y, x] obstacle mask; inf when unreachable."""

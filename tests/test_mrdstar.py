@@ -3,10 +3,12 @@ built-in paper scenes, all judged by the independent validator and a Dijkstra or
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import pytest
 
 from mrd.moves import DIRECTION_NAMES, direction_of
-from mrd.scenario import load_scenario, list_scenarios
+from mrd.scenario import list_scenarios, load_scenario
 from mrd.simulate import run
 from mrd.validate import validate
 from tests.oracle import dijkstra_cost
@@ -14,8 +16,7 @@ from tests.oracle import dijkstra_cost
 
 def headings(traj: list[tuple[int, int]]) -> list[str]:
     return [
-        DIRECTION_NAMES[direction_of(b[0] - a[0], b[1] - a[1])] if a != b else "-"
-        for a, b in zip(traj, traj[1:], strict=False)
+        DIRECTION_NAMES[direction_of(b[0] - a[0], b[1] - a[1])] if a != b else "-" for a, b in pairwise(traj)
     ]
 
 
@@ -78,8 +79,10 @@ def test_paper_scene_is_collision_free_and_solved(name: str) -> None:
     assert result.end.status == "solved"
     if len(sc.robots) == 2:
         for i, traj in enumerate(result.trajectories):
-            moves = sum(1 for a, b in zip(traj, traj[1:], strict=False) if a != b)
-            solo = dijkstra_cost(sc.obstacles(), sc.robots[i].start, sc.robots[i].goal, sc.cost, sc.corner_cutting)
+            moves = sum(1 for a, b in pairwise(traj) if a != b)
+            solo = dijkstra_cost(
+                sc.obstacles(), sc.robots[i].start, sc.robots[i].goal, sc.cost, sc.corner_cutting
+            )
             assert moves <= solo + 2, (name, i, moves, solo)
 
 

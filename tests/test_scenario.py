@@ -47,7 +47,7 @@ def test_good_scenario(tmp_path: Path) -> None:
         ("start = [3, 0]", "start = [0, 0]", "same start"),
         ("goal = [0, 2]", "goal = [3, 2]", "same goal"),
         ('cost = "octile"', 'cost = "octile"\ncolour = 1', "unknown key 'colour'"),
-        ('cost = "octile"', 'cost = 3', "cost must be a string"),
+        ('cost = "octile"', "cost = 3", "cost must be a string"),
         ('cost = "octile"', 'cost = "manhattan"', "cost must be 'unit' or 'octile'"),
         ('rows = ["....", ".@?.", "...."]', 'rows = ["....", ".@.", "...."]', "row"),
         ("start = [0, 0]", "start = [0]", "[x, y]"),

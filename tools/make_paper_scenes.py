@@ -15,7 +15,9 @@ N = 12
 NAMES = ("n", "ne", "e", "se", "s", "sw", "w", "nw")
 
 # family -> list of (heading index of Ri in the base, R1 start, R1 goal, R2 start, R2 goal, figure)
-BASES: dict[str, list[tuple[int, tuple[int, int], tuple[int, int], tuple[int, int], tuple[int, int], str]]] = {
+BASES: dict[
+    str, list[tuple[int, tuple[int, int], tuple[int, int], tuple[int, int], tuple[int, int], str]]
+] = {
     "cst1": [(3, (3, 3), (9, 9), (5, 3), (2, 9), "Fig. 4 / 33 / 43")],
     "cst2": [
         (0, (5, 8), (5, 0), (5, 7), (11, 6), "Fig. 5 / 34 / 44"),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from itertools import pairwise
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -24,7 +25,7 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
     robots = []
     for i, rid in enumerate(result.start.robot_ids):
         t = trajs[i]
-        length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(t, t[1:], strict=False))
+        length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pairwise(t))
         robots.append(
             {
                 "id": rid,
@@ -32,7 +33,7 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
                 "goal": list(result.start.goals[i]),
                 "reached": result.end.reached[i],
                 "no_path": i in result.end.no_path,
-                "moves": sum(1 for a, b in zip(t, t[1:], strict=False) if a != b),
+                "moves": sum(1 for a, b in pairwise(t) if a != b),
                 "length": round(length, 9),
                 "trajectory": [list(c) for c in t],
             }
@@ -78,7 +79,9 @@ def run_command(
             raise MrdError("give a SCENARIO (file or built-in name) or --map/--scen/--agents")
         found = scenarios_from_names([scenario])
         if len(found) != 1:
-            raise MrdError(f"{scenario!r} names {len(found)} scenarios; `mrd run` takes one (try `mrd record`)")
+            raise MrdError(
+                f"{scenario!r} names {len(found)} scenarios; `mrd run` takes one (try `mrd record`)"
+            )
         sc = found[0]
     result = run(sc, planner)
     summary = run_summary(result, sc.obstacles(), sc.model)
