@@ -28,16 +28,33 @@ PLANNERS: dict[str, PlannerFactory] = {
         sc, capture_fields=capture, avoid_crossings=False, parked_as_obstacles=False
     ),
     "naive": lambda sc, capture: NaivePlanner(sc, capture_fields=capture),
+    # Peers from the optional extra `peers` (docs/peers.md): make_planner imports mrd.peers on demand.
+    "pymapf-pibt": lambda sc, capture: make_planner("pymapf-pibt", sc, capture),
+    "pymapf-pp": lambda sc, capture: make_planner("pymapf-pp", sc, capture),
+    "pymapf-lacam": lambda sc, capture: make_planner("pymapf-lacam", sc, capture),
 }
 """Planner names accepted by ``mrd run``/``mrd record``; adapters may register more."""
 
 
 def make_planner(name: str, scenario: Scenario, capture_fields: bool = False) -> GridPlanner:
+    if name.startswith("pymapf-") and name in PLANNERS:
+        from mrd.peers import make_peer_planner  # imports pymapf only when a planner is built
+
+        return make_peer_planner(name, scenario, capture_fields)
     try:
         factory = PLANNERS[name]
     except KeyError:
         raise MrdError(f"unknown planner {name!r} (choose from: {', '.join(sorted(PLANNERS))})") from None
     return factory(scenario, capture_fields)
+
+
+def planner_extra(p: GridPlanner) -> dict[str, str]:
+    """Planner settings worth recording with the run (template set; a peer solver's status)."""
+    extra: dict[str, str] = {}
+    if isinstance(p, MRDStarLite):
+        extra["templates"] = p.templates.name
+    extra.update({str(k): str(v) for k, v in getattr(p, "run_extra", {}).items()})
+    return extra
 
 
 def iter_run(
@@ -57,7 +74,7 @@ def iter_run(
         starts=tuple(r.start for r in scenario.robots),
         goals=tuple(r.goal for r in scenario.robots),
         description=scenario.description,
-        extra={"templates": p.templates.name} if isinstance(p, MRDStarLite) else {},
+        extra=planner_extra(p),
     )
     step = 0
     while step < scenario.max_steps and any(r.status == ACTIVE for r in p.robots):

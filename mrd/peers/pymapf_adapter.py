@@ -1,0 +1,379 @@
+"""pymapf 0.9 solvers (PIBT, prioritized planning, LaCAM) as mrd planners, for comparisons (docs/peers.md).
+
+pymapf plans offline: it solves the whole instance once, with full knowledge of the map, and returns one
+time-indexed path per agent. ``PymapfPlanner`` does that solve at construction and then replays the plan
+one step per ``decide``, emitting the same ``StepRecord`` stream as mrd's own planners so recorders, the
+viewer, the validator and the analysis treat the peers exactly like ours.
+
+Translation of the instance (everything else of the scenario is ignored):
+
+* every real obstacle, known (truth 1) or hidden (truth 2), is an obstacle for pymapf: it does not sense;
+* cells ``(x, y)`` become pymapf ``(row, col) = (y, x)``;
+* ``connectivity == 8`` -> ``allow_diagonals=True``. pymapf never cuts corners; when the scenario allows
+  corner cutting, the grid handed to pymapf allows it too (``_CornerCuttingGrid``) so that both sides use
+  the same move model;
+* pymapf's cost is time: every move, diagonal or not, takes one timestep. Octile scenarios are therefore
+  solved as unit-cost ones. Prioritized planning gets the Chebyshev heuristic (Manhattan under
+  4-connectivity), the admissible one for that cost; pymapf's default, Manhattan, overestimates diagonal
+  moves and makes single-agent paths suboptimal, and octile would overestimate them too. PIBT and LaCAM
+  take no heuristic: they use exact BFS distances.
+
+Importing this module does not import pymapf; constructing a planner does.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from mrd.errors import MrdError
+from mrd.events import Action, DStarKeys, RobotStep, StepRecord
+from mrd.grid import Cell
+from mrd.moves import DIRECTIONS, Heading, direction_of, snap_heading
+from mrd.planner_base import PATH_CAP, GridPlanner
+from mrd.robot import ACTIVE, AT_GOAL, STOPPED, RobotAgent
+from mrd.scenario import RobotSpec, Scenario
+
+ALGORITHMS: dict[str, str] = {
+    "pymapf-pibt": "pibt",
+    "pymapf-pp": "prioritized",
+    "pymapf-lacam": "lacam",
+}
+"""mrd planner name -> pymapf solver registry name."""
+
+DEFAULT_TIME_LIMIT = 10.0
+"""Seconds for one offline solve (LaCAM's own default); pymapf's PP has none, the adapter enforces it."""
+
+WAIT_PLANNED = "planned_wait"
+"""wait_reason: the precomputed joint plan keeps this robot in place this step."""
+WAIT_SOLVER_FAILED = "solver_failed"
+"""wait_reason: pymapf returned no plan (incomplete solver gave up, or an agent cannot reach its goal)."""
+WAIT_SOLVER_TIMEOUT = "solver_timeout"
+"""wait_reason: the solve hit ``time_limit`` without a plan."""
+WAIT_SOLVER_ERROR = "solver_error"
+"""wait_reason: pymapf raised an exception (its type and message are in ``PeerSolve.detail``)."""
+
+
+@dataclass(frozen=True)
+class PeerSolve:
+    """The outcome of the one offline solve, kept on the planner (``PymapfPlanner.solve_info``)."""
+
+    planner: str
+    solver: str
+    heuristic: str
+    allow_diagonals: bool
+    corner_cutting: bool
+    time_limit: float | None
+    seed: int
+    status: str
+    """``solved``, or the failure, one of the wait reasons ``solver_failed/_timeout/_error``."""
+    detail: str = ""
+    runtime_s: float = 0.0
+    sum_of_costs: int | None = None
+    makespan: int | None = None
+    pymapf_valid: bool | None = None
+    """pymapf's own check (vertex and swap conflicts only: it does not know diagonal crossings)."""
+    paths: tuple[tuple[Cell, ...], ...] = field(default=(), repr=False)
+    """Per robot, in mrd ``(x, y)`` cells: the cell at t = 0, 1, ... until it parks on its goal."""
+
+    def as_extra(self) -> dict[str, str]:
+        """Flat strings, the shape of ``RunStart.extra``."""
+        out = {
+            "peer": "pymapf " + _pymapf_version(),
+            "peer_solver": self.solver,
+            "peer_status": self.status,
+            "peer_heuristic": self.heuristic,
+            "peer_knowledge": "offline, full (hidden obstacles known)",
+            "peer_runtime_s": f"{self.runtime_s:.6f}",
+        }
+        if self.detail:
+            out["peer_detail"] = self.detail
+        if self.sum_of_costs is not None:
+            out["peer_sum_of_costs"] = str(self.sum_of_costs)
+        return out
+
+
+class _Timeout(Exception):
+    """Raised from the observer to stop prioritized planning, which has no time limit of its own."""
+
+
+def _import_pymapf(planner: str) -> Any:
+    try:
+        import pymapf
+    except ImportError:
+        raise MrdError(f"planner {planner} needs the optional extra: pip install 'mrd[peers]'") from None
+    return pymapf
+
+
+def _pymapf_version() -> str:
+    try:
+        import pymapf
+    except ImportError:  # pragma: no cover - only reachable after a successful solve
+        return "?"
+    return str(getattr(pymapf, "__version__", "?"))
+
+
+def _corner_cutting_grid(pymapf: Any, rows: list[list[int]]) -> Any:
+    """A pymapf GridMap whose diagonal moves only need the target cell free (mrd's corner_cutting=True).
+
+    ``GridMap.neighbors`` is the single place every pymapf solver asks for moves, so overriding it changes
+    the move model of PIBT, LaCAM, space-time A* and the distance tables alike.
+    """
+
+    class _CornerCuttingGrid(pymapf.GridMap):  # type: ignore[misc]
+        def neighbors(self, cell: tuple[int, int], allow_diagonals: bool = False) -> list[tuple[int, int]]:
+            result: list[tuple[int, int]] = super().neighbors(cell, False)
+            if allow_diagonals:
+                r, c = cell
+                result += [(r + dr, c + dc) for dr, dc in ((-1, -1), (-1, 1), (1, -1), (1, 1))
+                           if self.is_free((r + dr, c + dc))]  # fmt: skip
+            return result
+
+    return _CornerCuttingGrid(rows)
+
+
+def solve_with_pymapf(
+    scenario: Scenario,
+    planner: str,
+    *,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
+    seed: int | None = None,
+) -> PeerSolve:
+    """Solve the scenario offline with the pymapf solver behind ``planner`` (a key of ``ALGORITHMS``).
+
+    Never raises for a solver failure: a failed, timed-out or crashed solve is a ``PeerSolve`` with that
+    status, so a batch of runs keeps going. Raises MrdError for an unknown name or a missing pymapf.
+    """
+    if planner not in ALGORITHMS:
+        raise MrdError(f"unknown pymapf planner {planner!r} (choose from: {', '.join(ALGORITHMS)})")
+    pm = _import_pymapf(planner)
+    solver_name = ALGORITHMS[planner]
+    diagonals = scenario.connectivity == 8
+    heuristic = "chebyshev" if diagonals else "manhattan"
+    seed = scenario.seed if seed is None else seed
+    rows = (scenario.truth != 0).astype(int).tolist()
+    corner_cutting = diagonals and scenario.corner_cutting
+    grid = _corner_cutting_grid(pm, rows) if corner_cutting else pm.GridMap(rows)
+    agents = [pm.Agent(r.id, (r.start[1], r.start[0]), (r.goal[1], r.goal[0])) for r in scenario.robots]
+    info: dict[str, Any] = dict(
+        planner=planner, solver=solver_name, heuristic=heuristic if solver_name == "prioritized" else "exact",
+        allow_diagonals=diagonals, corner_cutting=corner_cutting, time_limit=time_limit, seed=seed,
+    )  # fmt: skip
+
+    started = time.perf_counter()
+    failures: list[str] = []
+
+    def observer(event: Any) -> None:
+        if event.kind == "failed":
+            failures.append(str(event.get("reason", "")))
+        elif event.kind != "solved" and time_limit is not None and time.perf_counter() - started > time_limit:
+            raise _Timeout  # between agents: PP has no time limit of its own
+
+    try:
+        problem = pm.MAPFProblem(grid, agents, allow_diagonals=diagonals)
+        if solver_name == "pibt":
+            solver = pm.PIBT(seed=seed, time_limit=time_limit)
+            solution = solver.solve(problem)  # an observer would make PIBT copy every path every step
+        elif solver_name == "lacam":
+            solver = pm.LaCAM(time_limit=time_limit, seed=seed)
+            solution = solver.solve(problem)  # likewise: LaCAM backtracks the whole plan per expansion
+        else:
+            solver = pm.PrioritizedPlanning(heuristic=heuristic)
+            solution = solver.solve(problem, observer=observer)
+    except _Timeout:
+        return PeerSolve(**info, status=WAIT_SOLVER_TIMEOUT, detail=f"time limit ({time_limit}s) reached",
+                         runtime_s=time.perf_counter() - started)  # fmt: skip
+    except Exception as exc:  # pymapf is third-party code: a crash must not take a batch of runs down
+        return PeerSolve(**info, status=WAIT_SOLVER_ERROR, detail=f"{type(exc).__name__}: {exc}",
+                         runtime_s=time.perf_counter() - started)  # fmt: skip
+    runtime = time.perf_counter() - started
+    if solution is None:
+        timed_out = time_limit is not None and runtime > time_limit
+        status = WAIT_SOLVER_TIMEOUT if timed_out else WAIT_SOLVER_FAILED
+        if timed_out:
+            detail = f"time limit ({time_limit}s) reached"
+        else:
+            detail = _why_unsolved(pm, grid, agents, diagonals) or (failures[-1] if failures else "")
+            detail = detail or "no solution (the solver gave up: livelock or exhausted search)"
+        return PeerSolve(**info, status=status, detail=detail, runtime_s=runtime)
+
+    paths: list[tuple[Cell, ...]] = []
+    for spec, agent in zip(scenario.robots, agents, strict=True):
+        raw = solution.paths.get(agent.name)
+        path = tuple((int(c[1]), int(c[0])) for c in raw) if raw else ()
+        if not path or path[0] != spec.start or path[-1] != spec.goal:
+            detail = f"pymapf's path for {spec.id} does not run from its start to its goal"
+            return PeerSolve(**info, status=WAIT_SOLVER_ERROR, detail=detail, runtime_s=runtime)
+        paths.append(path)
+    return PeerSolve(
+        **info,
+        status="solved",
+        runtime_s=runtime,
+        sum_of_costs=int(solution.sum_of_costs),
+        makespan=int(solution.makespan),
+        pymapf_valid=bool(solution.is_valid()),
+        paths=tuple(paths),
+    )
+
+
+def _why_unsolved(pm: Any, grid: Any, agents: list[Any], diagonals: bool) -> str:
+    """The common cause, named alike for every solver ("" if it is not that): an unreachable goal.
+
+    PIBT and LaCAM only say why through an observer, which is too costly to attach (see above).
+    """
+    for agent in agents:
+        reachable = pm.algorithms.search.distance_table(grid, agent.goal, allow_diagonals=diagonals)
+        if agent.start not in reachable:
+            return f"robot {agent.name} cannot reach its goal"
+    return ""
+
+
+def _heading(a: Cell, b: Cell, before: Heading) -> Heading:
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    if (dx, dy) == (0, 0):
+        return before
+    if (dx, dy) in DIRECTIONS:
+        return direction_of(dx, dy)
+    return snap_heading(dx, dy)  # a jump (the validator reports it): keep the loop running
+
+
+class PeerRobot(RobotAgent):
+    """A robot that replays a precomputed path: RobotAgent's public state, without belief or D* Lite.
+
+    ``RobotAgent.__init__`` is deliberately not called: it builds and runs a D* Lite search per robot,
+    which a replayed plan never uses. The methods that would touch that search are overridden.
+    """
+
+    def __init__(self, index: int, spec: RobotSpec, path: tuple[Cell, ...] | None) -> None:
+        self.index = index
+        self.id = spec.id
+        self.start = spec.start
+        self.goal = spec.goal
+        self.pos = spec.start
+        self.heading = snap_heading(spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1])
+        self.temp = {}
+        self.path = path
+        """None when the solve failed: the robot stays where it is."""
+        self.t = 0
+        parked = path is not None and len(path) == 1
+        self.status = AT_GOAL if parked or (path is None and spec.start == spec.goal) else ACTIVE
+
+    def cell_at(self, t: int) -> Cell:
+        if self.path is None:
+            return self.pos
+        return self.path[min(t, len(self.path) - 1)]
+
+    def remaining_path(self, cap: int = PATH_CAP) -> tuple[Cell, ...]:
+        """The plan from the current time on, as cells (consecutive waits merged), capped at ``cap``."""
+        if self.path is None or self.status != ACTIVE:
+            return (self.pos,)
+        out: list[Cell] = [self.pos]
+        for c in self.path[self.t + 1 :]:
+            if c != out[-1]:
+                out.append(c)
+                if len(out) >= cap:
+                    break
+        return tuple(out)
+
+    # The RobotAgent methods below would use the D* Lite search this robot does not have.
+    def sense(self, truth: npt.NDArray[np.uint8], radius: int) -> tuple[Cell, ...]:
+        return ()  # the plan was made with every obstacle known
+
+    def clear_temp(self) -> None:
+        return None
+
+    def add_temp(self, cells: tuple[Cell, ...], template: str, source: int) -> tuple[Cell, ...]:
+        return ()
+
+    def next_move(self) -> tuple[Cell, Heading] | None:
+        if self.status != ACTIVE:
+            return None
+        nxt = self.cell_at(self.t + 1)
+        return None if nxt == self.pos else (nxt, _heading(self.pos, nxt, self.heading))
+
+    def keys(self, expansions: int) -> DStarKeys:
+        raise MrdError("a replayed pymapf plan has no D* Lite keys")
+
+    def advance(self, cell: Cell) -> None:
+        self.heading = _heading(self.pos, cell, self.heading)
+        self.pos = cell
+        self.t += 1
+        if self.status == ACTIVE and self.path is not None and self.t >= len(self.path) - 1:
+            # pymapf trims each path where the agent parks on its goal for good; earlier visits of the
+            # goal are only passing through it.
+            self.status = AT_GOAL if self.pos == self.goal else STOPPED
+
+
+class PymapfPlanner(GridPlanner):
+    """Replays one offline pymapf solve as mrd steps (see the module docstring).
+
+    ``GridPlanner.__init__`` is not called (it would build one D* Lite per robot); robots are
+    ``PeerRobot``. When the solve fails, the first step has every unfinished robot wait with the failure
+    as ``wait_reason``; they are then stopped, so the run ends ``stuck`` with them in ``no_path``.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        planner: str,
+        capture_fields: bool = False,
+        *,
+        time_limit: float | None = DEFAULT_TIME_LIMIT,
+        seed: int | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.truth = scenario.truth
+        self.capture_fields = capture_fields  # accepted, but there are no g/rhs fields to capture
+        self.name = planner
+        self.solve_info = solve_with_pymapf(scenario, planner, time_limit=time_limit, seed=seed)
+        plans = self.solve_info.paths or (None,) * len(scenario.robots)
+        self.peers = [PeerRobot(i, spec, plans[i]) for i, spec in enumerate(scenario.robots)]
+        self.robots = list[RobotAgent](self.peers)
+
+    @property
+    def run_extra(self) -> dict[str, str]:
+        """What a RunStart.extra could carry about the solve (iter_run does not ask planners yet)."""
+        return self.solve_info.as_extra()
+
+    def decide(self, step: int) -> StepRecord:
+        failed = self.solve_info.status != "solved"
+        out = []
+        for r in self.peers:
+            action: Action
+            if r.status == AT_GOAL:
+                action, target, reason = "at_goal", r.pos, ""
+            elif r.status == STOPPED:
+                action, target, reason = "stopped", r.pos, ""
+            elif failed:
+                action, target, reason = "wait", r.pos, self.solve_info.status
+            else:
+                target = r.cell_at(r.t + 1)
+                action, reason = ("move", "") if target != r.pos else ("wait", WAIT_PLANNED)
+            out.append(
+                RobotStep(
+                    robot=r.index,
+                    position=r.pos,
+                    heading=r.heading,
+                    next_position=target,
+                    action=action,
+                    wait_reason=reason,
+                    planned_path=r.remaining_path(),
+                )
+            )
+        return StepRecord(step, tuple(out))
+
+    def apply(self, record: StepRecord) -> None:
+        failed = self.solve_info.status != "solved"
+        for r, rs in zip(self.peers, record.robots, strict=True):
+            r.advance(rs.next_position)
+            if failed and r.status == ACTIVE:
+                r.status = STOPPED
+
+
+def make_peer_planner(name: str, scenario: Scenario, capture_fields: bool = False) -> GridPlanner:
+    """The factory ``mrd.simulate.make_planner`` calls for ``pymapf-*`` names (``DEFAULT_TIME_LIMIT``)."""
+    return PymapfPlanner(scenario, name, capture_fields, time_limit=DEFAULT_TIME_LIMIT)
