@@ -1,0 +1,118 @@
+"""What recording costs: a 20-robot MovingAI run with each recorder, against the no-op recorder.
+
+Run: ``python benchmarks/bench_recording.py [--repeats 7] [--agents 20]``. Needs the MovingAI files in
+../shared/benchmarks/movingai next to the repository (random-32-32-10 with random-1, unit cost).
+Prints a markdown table.
+
+Each measurement is one whole ``record_run(iter_run(scenario), recorder)``: planning plus, for Rerun,
+creating the stream, writing the file, closing it (footer) and renaming it into place. The recorders take
+turns within each repetition so that drift on a busy machine hits them alike; the table shows medians.
+Both wall time and the process's CPU time (all its threads) are reported: on a shared machine the CPU
+ratio is the steadier of the two. One warm-up round runs first and is reported separately: the first
+``RerunRecorder`` in a process pays a one-off cost (Rerun's lazy imports and native start-up) that a long
+batch does not pay again.
+
+``full`` detail makes the planner capture its g/rhs fields too (that cost belongs to the detail level), so
+its row is compared with the null recorder on the same capturing planner as well.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import rerun as rr
+from mrd.recorders import NullRecorder, Recorder, RerunRecorder, record_run
+
+from mrd.scenario import Scenario, movingai_scenario
+from mrd.simulate import iter_run
+
+MOVINGAI = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "movingai"
+MAP = MOVINGAI / "maps" / "random-32-32-10.map"
+SCEN = MOVINGAI / "scen" / "random-32-32-10-random-1.scen"
+
+
+def timed(sc: Scenario, recorder: Recorder, capture: bool) -> tuple[float, float, int]:
+    """Wall time and CPU time of the whole process (all threads: Rerun encodes and writes in its own)."""
+    gc.collect()
+    c0, t0 = time.process_time(), time.perf_counter()
+    end = record_run(iter_run(sc, capture_fields=capture), recorder)
+    return time.perf_counter() - t0, time.process_time() - c0, end.steps
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7, help="measurements per recorder (median taken)")
+    ap.add_argument("--agents", type=int, default=20)
+    args = ap.parse_args()
+    if not MAP.is_file() or not SCEN.is_file():
+        print(f"error: MovingAI files not found under {MOVINGAI}", file=sys.stderr)
+        return 2
+    sc = movingai_scenario(MAP, SCEN, args.agents, cost="unit")
+
+    with tempfile.TemporaryDirectory(prefix="mrd-bench-") as tmp:
+        out = Path(tmp)
+        sizes: dict[str, int] = {}
+
+        def rerun_case(detail: str) -> Callable[[], Recorder]:
+            return lambda: RerunRecorder(out / f"{detail}.rrd", detail=detail)
+
+        cases: dict[str, tuple[Callable[[], Recorder], bool]] = {
+            "null": (NullRecorder, False),
+            "summary": (rerun_case("summary"), False),
+            "standard": (rerun_case("standard"), False),
+            "full": (rerun_case("full"), True),
+            "null + fields": (NullRecorder, True),
+        }
+        warm: dict[str, float] = {}
+        for name, (make, capture) in cases.items():
+            warm[name], _, steps = timed(sc, make(), capture)
+        times: dict[str, list[float]] = {name: [] for name in cases}
+        cpu: dict[str, list[float]] = {name: [] for name in cases}
+        for _ in range(args.repeats):
+            for name, (make, capture) in cases.items():
+                dt, dc, steps = timed(sc, make(), capture)
+                times[name].append(dt)
+                cpu[name].append(dc)
+                if name in ("summary", "standard", "full"):
+                    sizes[name] = (out / f"{name}.rrd").stat().st_size
+
+    med = {name: statistics.median(v) for name, v in times.items()}
+    med_cpu = {name: statistics.median(v) for name, v in cpu.items()}
+    robot_steps = args.agents * steps
+    print(f"Recording overhead: {SCEN.name} x {args.agents} agents, unit cost, {steps} steps "
+          f"({robot_steps} robot-steps); median of {args.repeats} runs")  # fmt: skip
+    print(f"Python {platform.python_version()}, rerun-sdk {rr.__version__}, {platform.machine()}; "
+          f"first RerunRecorder in the process (warm-up, not in the table): {warm['summary']:.3f} s "
+          f"vs {warm['null']:.3f} s null\n")  # fmt: skip
+    print("| recorder | wall s (median) | ratio to null | CPU s (median) | CPU ratio | file bytes "
+          "| bytes / robot-step |")  # fmt: skip
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for name in cases:
+        base = "null + fields" if name == "null + fields" else "null"
+        ratio, cpu_ratio = med[name] / med[base], med_cpu[name] / med_cpu[base]
+        if name == "full":  # also against a planner that captures the fields too
+            ratio_s = f"{ratio:.2f}x ({med[name] / med['null + fields']:.2f}x)"
+            cpu_s = f"{cpu_ratio:.2f}x ({med_cpu[name] / med_cpu['null + fields']:.2f}x)"
+        else:
+            ratio_s, cpu_s = f"{ratio:.2f}x", f"{cpu_ratio:.2f}x"
+        size = sizes.get(name)
+        size_cols = f"{size:,} | {size / robot_steps:,.0f}" if size else "- | -"
+        print(f"| {name} | {med[name]:.3f} | {ratio_s} | {med_cpu[name]:.3f} | {cpu_s} | {size_cols} |")
+    print(
+        f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())} "
+        f"(other processes inflate wall times; CPU time counts this process only)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

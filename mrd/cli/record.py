@@ -1,0 +1,234 @@
+"""``mrd record`` and ``mrd view``: run scenarios into Rerun ``.rrd`` files, and open them.
+
+A recording is written under a temporary name and renamed when complete (``mrd.recorders``), so whatever
+stops a run (an error, Ctrl-C) leaves no file under the final name.
+
+Test hook: ``MRD_TEST_STEP_DELAY=<seconds>`` sleeps that long after every planner step, so that tests can
+interrupt a run reliably while it is being recorded. It changes nothing else.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from mrd.cli import app, fail
+from mrd.cli.common import movingai_from_options, scenarios_from_names
+from mrd.errors import MrdError
+from mrd.events import StepRecord
+from mrd.recorders.base import Event
+from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, list_scenarios
+from mrd.simulate import PLANNERS
+
+DEFAULT_SCENARIO = "paper/demo"
+DEFAULT_FOLDER = "mrd-recordings"
+
+
+def output_name(scenario_name: str) -> str:
+    """``paper/cst3-n`` -> ``mrd-paper-cst3-n.rrd``."""
+    return f"mrd-{scenario_name.replace('/', '-').replace(os.sep, '-')}.rrd"
+
+
+def _is_pattern(name: str) -> bool:
+    """A glob or a suite name (``paper``): it may name any number of scenarios."""
+    if any(ch in name for ch in "*?["):
+        return True
+    return not Path(name).exists() and name not in list_scenarios() and bool(list_scenarios(name))
+
+
+def _delayed(events: Iterator[Event], delay: float) -> Iterator[Event]:
+    for ev in events:
+        yield ev
+        if isinstance(ev, StepRecord):
+            time.sleep(delay)
+
+
+def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> Path:
+    from mrd.recorders import RerunRecorder, record_run
+    from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT
+    from mrd.simulate import iter_run
+
+    capture = detail == "full" and sc.width * sc.height <= FIELD_CELL_LIMIT
+    events: Iterator[Event] = iter_run(sc, planner, capture_fields=capture)
+    delay = float(os.environ.get("MRD_TEST_STEP_DELAY", "0") or 0)
+    if delay > 0:
+        events = _delayed(events, delay)
+    record_run(events, RerunRecorder(out, detail=detail))
+    return out
+
+
+@app.command("record")
+def record_command(
+    scenarios: Annotated[
+        list[str] | None,
+        typer.Argument(
+            help="Built-in names (paper/cst3-n), globs (paper/cst3-*), suites (paper) or .toml files. "
+            f"Default: the demo {DEFAULT_SCENARIO}.",
+            show_default=False,
+        ),
+    ] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            help="A .rrd file (one scenario) or a folder (default: ./mrd-<scenario>.rrd for one scenario, "
+            f"./{DEFAULT_FOLDER}/ for several).",
+        ),
+    ] = None,
+    planner: Annotated[str, typer.Option(help=f"One of: {', '.join(PLANNERS)}.")] = "mrdstar",
+    detail: Annotated[
+        str, typer.Option(help="summary, standard or full (docs/recording-schema.md).")
+    ] = "standard",
+    map_path: Annotated[Path | None, typer.Option("--map", help="MovingAI .map file.")] = None,
+    scen_path: Annotated[Path | None, typer.Option("--scen", help="MovingAI .scen file.")] = None,
+    agents: Annotated[int | None, typer.Option(help="Robots from the first N rows of --scen.")] = None,
+    cost: Annotated[str, typer.Option(help="MovingAI input: unit or octile.")] = "unit",
+    corner_cutting: Annotated[bool, typer.Option(help="MovingAI input: allow cutting corners.")] = False,
+    sensing_radius: Annotated[int, typer.Option(help="MovingAI input: sensing window radius.")] = (
+        DEFAULT_SENSING_RADIUS
+    ),
+    max_steps: Annotated[int | None, typer.Option(help="Step limit (default: the scenario's own).")] = None,
+) -> None:
+    """Run scenarios and record every step into Rerun .rrd files (open them with `mrd view FILE`)."""
+    from mrd.recorders.rerun_recorder import DETAILS
+
+    names = list(scenarios or [])
+    written: list[Path] = []
+    current: Scenario | None = None
+    folder_mode = False
+    try:
+        if detail not in DETAILS:
+            raise MrdError(f"--detail must be one of {', '.join(DETAILS)}, not {detail!r}")
+        if planner not in PLANNERS:
+            raise MrdError(f"unknown planner {planner!r} (choose from: {', '.join(sorted(PLANNERS))})")
+        if max_steps is not None and max_steps < 0:
+            raise MrdError(f"--max-steps must be at least 0, not {max_steps}")
+        limit = DEFAULT_MAX_STEPS if max_steps is None else max_steps
+        sc = movingai_from_options(map_path, scen_path, agents, cost, corner_cutting, sensing_radius, limit)
+        if sc is not None:
+            if names:
+                raise MrdError("give either scenario names or --map/--scen/--agents, not both")
+            jobs = [sc]
+        else:
+            names = names or [DEFAULT_SCENARIO]
+            jobs = scenarios_from_names(names)
+            folder_mode = len(jobs) > 1 or any(_is_pattern(n) for n in names)
+            if max_steps is not None:
+                jobs = [replace(j, max_steps=max_steps) for j in jobs]
+        targets = _targets([j.name for j in jobs], output, folder_mode)
+        if not folder_mode:
+            current = jobs[0]
+            written.append(_record_one(current, targets[0], planner, detail))
+            typer.echo(f"wrote {targets[0]}")
+            typer.echo(f"open it with: mrd view {targets[0]} (or rerun {targets[0]})")
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        with Progress(
+            TextColumn("[bold]recording[/bold]"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.description}"),
+        ) as progress:
+            task = progress.add_task("", total=len(jobs))
+            for job, target in zip(jobs, targets, strict=True):
+                current = job
+                progress.update(task, description=job.name)
+                written.append(_record_one(job, target, planner, detail))
+                progress.advance(task)
+            progress.update(task, description="done")
+        folder = targets[0].parent
+        typer.echo(f"wrote {len(written)} recordings to {folder}/")
+        typer.echo(f"open one with: mrd view {targets[0]} (or rerun {folder}/*.rrd)")
+    except KeyboardInterrupt:
+        message = "interrupted: no recording written"
+        if written and current is not None:
+            message += f" for {current.name}; {len(written)} finished recordings kept"
+        typer.echo(message, err=True)
+        raise typer.Exit(130) from None
+    except MrdError as exc:
+        where = f"{current.name}: " if folder_mode and current is not None else ""
+        tail = "; no recording written" if current is not None else ""
+        raise fail(f"{where}{exc}{tail}") from None
+    except OSError as exc:
+        raise fail(f"cannot write the recording: {exc}") from None
+
+
+def _targets(names: list[str], output: Path | None, folder_mode: bool) -> list[Path]:
+    """Where each recording goes; checks the destination before any planning starts."""
+    files = [output_name(n) for n in names]
+    if folder_mode:
+        folder = output if output is not None else Path(DEFAULT_FOLDER)
+        if folder.suffix == ".rrd" or folder.is_file():
+            raise MrdError(f"-o {folder}: several scenarios need a folder, not a file")
+        if len(set(files)) != len(files):
+            raise MrdError("two scenarios would write the same file name")
+        folder.mkdir(parents=True, exist_ok=True)
+        return [folder / f for f in files]
+    if output is None:
+        return [Path(files[0])]
+    if output.is_dir():
+        return [output / files[0]]
+    if output.suffix != ".rrd":
+        raise MrdError(f"-o {output}: a recording file name must end in .rrd (or give an existing folder)")
+    if not output.parent.exists():
+        raise MrdError(f"-o {output}: folder {output.parent} does not exist")
+    return [output]
+
+
+def _rerun_binary() -> str:
+    """The viewer binary shipped with rerun-sdk (the ``rerun`` script is a wrapper that spawns it)."""
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        exe = Path(spec.origin).parent / ("rerun.exe" if sys.platform == "win32" else "rerun")
+        if exe.is_file():
+            return str(exe)
+    found = shutil.which("rerun")
+    if found is None:
+        raise MrdError("the Rerun viewer binary is missing: reinstall rerun-sdk")
+    return found
+
+
+def _has_display() -> bool:
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+@app.command("view")
+def view_command(
+    file: Path = typer.Argument(..., help="A .rrd recording."),  # noqa: B008
+    web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 instead of a window."),
+) -> None:
+    """Open a recording in the Rerun viewer shipped with rerun-sdk."""
+    if not file.is_file():
+        raise fail(f"{file}: no such file")
+    try:
+        exe = _rerun_binary()
+    except MrdError as exc:
+        raise fail(str(exc)) from None
+    if web:
+        cmd = [exe, str(file), "--web-viewer", "--bind", "127.0.0.1"]
+    elif not _has_display():
+        raise fail(
+            f"no display to open a viewer window on; try: rerun --web-viewer {file} (or mrd view --web)"
+        )
+    else:
+        cmd = [exe, str(file)]
+    try:
+        code = subprocess.call(cmd)
+    except KeyboardInterrupt:
+        raise typer.Exit(130) from None
+    raise typer.Exit(code)

@@ -1,0 +1,71 @@
+"""The default layout embedded in every recording.
+
+A researcher who double-clicks a ``.rrd`` should land on the grid with the robots, their planned paths and
+AUVs, already framed on the whole map (fixed visual bounds, so nothing depends on the camera guessing), with
+the per-robot metrics and the conflict log beside it, and the ``step`` timeline already playing in a loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+PATH_RADIUS = 0.05
+"""Half the width of a planned-path line, in cells."""
+PLAYBACK_FPS = 4.0
+"""Steps per second when the viewer opens: slow enough to follow each robot's move."""
+
+
+def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[str]) -> rrb.Blueprint:
+    """The default blueprint of a recording of a ``width`` x ``height`` map.
+
+    ``robot_paths`` are the ``<id>`` segments used under ``/robots/`` (schema: docs/recording-schema.md).
+    Summary recordings have no metrics or events, so they get the grid view alone.
+    """
+    # one entry per robot: view contents only match a whole path or a "/**" suffix, not "/robots/*/path"
+    grid_contents = ["+ /world/**"]
+    for rid in robot_paths:
+        grid_contents += [f"+ /robots/{rid}/path", f"+ /robots/{rid}/auv"]
+    grid = rrb.Spatial2DView(
+        name="Grid",
+        origin="/",
+        contents=grid_contents,
+        visual_bounds=rrb.VisualBounds2D(x_range=[0.0, float(width)], y_range=[0.0, float(height)]),
+        background=[25, 25, 30],
+        # view defaults instead of a radius per strip in the data: one value instead of a column per robot
+        defaults=[rr.LineStrips2D.from_fields(radii=PATH_RADIUS)],
+    )
+    expansions = [f"+ /metrics/{rid}/expansions" for rid in robot_paths]
+    replan = [f"+ /metrics/{rid}/replan_us" for rid in robot_paths]
+    if detail == "summary":
+        root: rrb.Container | rrb.View = grid
+    else:
+        side = rrb.Vertical(
+            rrb.TimeSeriesView(
+                name="Expansions per step",
+                origin="/metrics",
+                contents=expansions,
+            ),
+            rrb.TimeSeriesView(
+                name="Replan time (µs)",
+                origin="/metrics",
+                contents=replan,
+            ),
+            rrb.TextLogView(name="Conflicts", origin="/events/log"),
+            row_shares=[1, 1, 1],
+        )
+        root = rrb.Horizontal(grid, side, column_shares=[3, 2])
+    return rrb.Blueprint(
+        root,
+        # Open playing in a loop: every step, path and AUV is seen without a click. A paused viewer sits on
+        # the last step, where the paths and AUVs have been cleared.
+        rrb.TimePanel(
+            timeline="step", state="expanded", play_state="playing", loop_mode="all", fps=PLAYBACK_FPS
+        ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        auto_layout=False,
+        auto_views=False,
+    )

@@ -1,0 +1,838 @@
+"""Record a run into a Rerun ``.rrd`` file (schema: docs/recording-schema.md).
+
+Why it is built this way:
+
+* Per-step ``rec.log`` costs 50-70 µs a call (Rerun 0.41 cookbook), and even ``send_columns`` spends most of
+  its time converting Python values, one entity at a time (~0.5-2 ms per entity per call, measured). A
+  20-robot run has ~150 entities. So steps are appended to plain Python lists, and every ``flush_every``
+  steps (and at the end) the rows are turned into Arrow arrays with numpy and sent as a few record batches
+  (``send_record_batch``), each holding many entities that share the same steps; Rerun splits them into
+  one chunk per entity natively. The component names, types and Arrow datatypes are Rerun's own
+  (``tests/test_recording.py`` checks them against what ``rr.Points2D`` & co. write).
+* An explicit ``RecordingStream`` (never the global one), closed and freed after each run: the footer is
+  only written when the sink closes, and many streams in one process leak unless cleaned up.
+* The file is written under a temporary name in the destination folder and renamed only when complete, so a
+  file under the final name is always a finished recording.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import json
+import os
+import re
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from itertools import chain
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import rerun as rr
+import rerun_bindings
+
+from mrd import __version__
+from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
+from mrd.grid import Cell
+from mrd.moves import DIRECTIONS
+
+from .blueprint import make_blueprint
+
+SCHEMA_VERSION = 1
+DETAILS: tuple[str, ...] = ("summary", "standard", "full")
+Detail = Literal["summary", "standard", "full"]
+DEFAULT_PATH_CAP = 64
+"""Points kept per planned path: enough to see where a robot heads, bounded on 1000-cell paths."""
+FIELD_CELL_LIMIT = 128 * 128
+"""``full`` detail logs g/rhs tensors only for maps with at most this many cells (64 KiB per field)."""
+FIELD_FLUSH_BYTES = 32 * 2**20
+"""g/rhs fields are sent whenever this much is buffered, which bounds the memory ``full`` detail takes."""
+HEADING_LENGTH = 0.75
+"""Length of a heading arrow in cells: it sticks out of the robot's disc (radius 0.35)."""
+APPLICATION_ID = "mrd"
+
+
+PROPERTY_GROUP = "mrd"
+
+MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
+    (0, "free", (235, 235, 235)),
+    (1, "obstacle", (40, 40, 40)),
+    (2, "hidden obstacle", (170, 150, 215)),
+)
+PALETTE: tuple[tuple[int, int, int], ...] = (
+    (31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14),
+    (23, 190, 207), (227, 119, 194), (140, 86, 75), (188, 189, 34), (90, 90, 90),
+    (0, 0, 160), (150, 0, 0), (0, 128, 128), (128, 128, 0), (220, 0, 220),
+    (0, 200, 90), (80, 80, 230), (205, 92, 60), (0, 160, 255), (150, 80, 0),
+)  # fmt: skip
+SENSED_COLOR = (0, 0, 0)
+_UNSAFE = re.compile(r"[^A-Za-z0-9_-]")
+
+
+def robot_color(i: int) -> tuple[int, int, int]:
+    return PALETTE[i % len(PALETTE)]
+
+
+def entity_names(robot_ids: Sequence[str]) -> list[str]:
+    """The ``<id>`` path segment of each robot: unsafe characters -> ``_``, made unique with ``_<i>``."""
+    names: list[str] = []
+    for i, rid in enumerate(robot_ids):
+        name = _UNSAFE.sub("_", rid) or f"robot{i}"
+        if name in names:
+            name = f"{name}_{i}"
+        names.append(name)
+    return names
+
+
+def default_recording_id(scenario: str, planner: str) -> str:
+    slug = _UNSAFE.sub("-", scenario.replace("/", "-"))
+    return f"{slug}-{planner}-{uuid.uuid4().hex[:12]}"
+
+
+# ---------------------------------------------------------------------- Arrow columns, Rerun's layout
+
+VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
+"""Position2D / Vector2D / HalfSize2D: ``fixed_size_list<float32 not null>[2]``."""
+STRIP2 = pa.list_(pa.field("item", VEC2, nullable=False))
+"""LineStrip2D: ``list<fixed_size_list<float32 not null>[2] not null>``."""
+
+
+@dataclass(frozen=True)
+class Comp:
+    """A component as Rerun names it: ``Points2D:positions`` of ``rerun.archetypes.Points2D``, type
+    ``rerun.components.Position2D``. Plain values (like ``AnyValues``) have neither archetype nor type."""
+
+    name: str
+    archetype: str | None = None
+    component_type: str | None = None
+
+    @staticmethod
+    def of(archetype: str, field_name: str, component_type: str) -> Comp:
+        return Comp(
+            f"{archetype}:{field_name}", f"rerun.archetypes.{archetype}", f"rerun.components.{component_type}"
+        )
+
+
+POINTS_POS = Comp.of("Points2D", "positions", "Position2D")
+ARROWS_ORIGINS = Comp.of("Arrows2D", "origins", "Position2D")
+ARROWS_VECTORS = Comp.of("Arrows2D", "vectors", "Vector2D")
+BOXES_CENTERS = Comp.of("Boxes2D", "centers", "Position2D")
+BOXES_HALF = Comp.of("Boxes2D", "half_sizes", "HalfSize2D")
+BOXES_COLORS = Comp.of("Boxes2D", "colors", "Color")
+BOXES_RADII = Comp.of("Boxes2D", "radii", "Radius")
+STRIPS = Comp.of("LineStrips2D", "strips", "LineStrip2D")
+STRIPS_COLORS = Comp.of("LineStrips2D", "colors", "Color")
+SCALARS = Comp.of("Scalars", "scalars", "Scalar")
+SERIES_COLORS = Comp.of("SeriesLines", "colors", "Color")
+LOG_TEXT = Comp.of("TextLog", "text", "Text")
+LOG_LEVEL = Comp.of("TextLog", "level", "TextLogLevel")
+TENSOR_DATA = Comp.of("Tensor", "data", "TensorData")
+
+_INDEX_FIELD = pa.field(
+    "step", pa.int64(), nullable=False, metadata={b"rerun:kind": b"index", b"rerun:index_name": b"step"}
+)
+
+
+def vec2(xy: npt.NDArray[np.float32]) -> pa.Array:
+    """(n, 2) float32 -> Arrow ``VEC2`` array of n instances."""
+    flat = pa.array(np.ascontiguousarray(xy, dtype=np.float32).reshape(-1), type=pa.float32())
+    return pa.FixedSizeListArray.from_arrays(flat, type=VEC2)
+
+
+def centres(
+    xs: Sequence[int] | npt.NDArray[np.int64], ys: Sequence[int] | npt.NDArray[np.int64]
+) -> npt.NDArray[np.float32]:
+    """Cells -> cell-centre coordinates (the centre of pixel (x, y) of the map image), (n, 2) float32."""
+    out = np.empty((len(xs), 2), dtype=np.float32)
+    out[:, 0] = xs
+    out[:, 1] = ys
+    out += np.float32(0.5)
+    return out
+
+
+def rgba(color: tuple[int, ...]) -> int:
+    """Rerun's Color: 0xRRGGBBAA as uint32."""
+    r, g, b, *a = color
+    return (r << 24) | (g << 16) | (b << 8) | (a[0] if a else 255)
+
+
+def ints(values: Sequence[int]) -> pa.Array:
+    return pa.array(np.asarray(values, dtype=np.int64), type=pa.int64())
+
+
+def floats(values: Sequence[float]) -> pa.Array:
+    return pa.array(np.asarray(values, dtype=np.float64), type=pa.float64())
+
+
+def strs(values: Sequence[str]) -> pa.Array:
+    return pa.array(values, type=pa.string())
+
+
+@functools.lru_cache(maxsize=16384)
+def _field(entity: str, comp: Comp, datatype: pa.DataType) -> pa.Field:
+    """The Arrow field of one component column, with Rerun's metadata (cached: the same few hundred
+    columns come back in every flush and every run)."""
+    md = {
+        b"rerun:kind": b"data",
+        b"rerun:entity_path": entity.encode(),
+        b"rerun:component": comp.name.encode(),
+    }
+    if comp.archetype is not None:
+        md[b"rerun:archetype"] = comp.archetype.encode()
+    if comp.component_type is not None:
+        md[b"rerun:component_type"] = comp.component_type.encode()
+    return pa.field(f"{entity}:{comp.name}", datatype, metadata=md)
+
+
+def tensors(values: Sequence[npt.NDArray[np.float32]], dim_names: Sequence[str]) -> pa.Array:
+    """float32 arrays -> Rerun ``TensorData`` (a struct of shape, names and a dense union of buffers).
+
+    Built directly in Arrow: ``rr.Tensor`` costs ~0.5 ms per tensor, 20 robots x 2 fields a step.
+    """
+    datatype: pa.StructType = rr.components.TensorDataBatch._ARROW_DATATYPE
+    k = len(values)
+    ndim = len(dim_names)
+    shape_values = np.asarray([v.shape for v in values], dtype=np.uint64).reshape(-1)
+    step = np.arange(0, ndim * (k + 1), ndim, dtype=np.int32)
+    shape_t, names_t, buffer_t = (datatype.field(j).type for j in range(3))
+    shape = pa.ListArray.from_arrays(pa.array(step), pa.array(shape_values, pa.uint64()), type=shape_t)
+    names = pa.ListArray.from_arrays(pa.array(step), pa.array(list(dim_names) * k, pa.string()), type=names_t)
+    sizes = np.zeros(k + 1, dtype=np.int32)
+    np.cumsum([v.size for v in values], out=sizes[1:])
+    flat = np.concatenate([v.reshape(-1) for v in values]) if k else np.zeros(0, np.float32)
+    children = []
+    f32_code = 0
+    for j, child in enumerate(buffer_t):
+        if child.name == "F32":
+            f32_code = buffer_t.type_codes[j]
+            children.append(
+                pa.ListArray.from_arrays(pa.array(sizes), pa.array(flat, pa.float32()), type=child.type)
+            )
+        else:
+            children.append(pa.array([], type=child.type))
+    type_ids = pa.py_buffer(np.full(k, f32_code, dtype=np.int8).tobytes())
+    offsets = pa.py_buffer(np.arange(k, dtype=np.int32).tobytes())
+    # from_buffers keeps the union's exact type (UnionArray.from_dense drops its children's nullability)
+    buffer = pa.Array.from_buffers(buffer_t, k, [None, type_ids, offsets], children=children)
+    return pa.StructArray.from_arrays([shape, names, buffer], fields=list(datatype))
+
+
+def _cat(lists: Sequence[Sequence[int]]) -> npt.NDArray[np.int64]:
+    return np.fromiter(chain.from_iterable(lists), np.int64, sum(len(v) for v in lists))
+
+
+def _slices(array: pa.Array, sizes: Sequence[int]) -> list[pa.Array]:
+    """Consecutive zero-copy slices of ``array`` with the given lengths."""
+    out, start = [], 0
+    for size in sizes:
+        out.append(array.slice(start, size))
+        start += size
+    return out
+
+
+class Columns:
+    """Components of any number of entities on one ``step`` index (or static), sent in one call.
+
+    A component is ``values`` (all instances, flattened) and row offsets (``offsets(counts)``, where
+    ``counts[k]`` instances belong to row ``k``; default one each). A row with 0 instances is an empty
+    batch, which clears the entity in the viewer at that step.
+    """
+
+    def __init__(self, steps: Sequence[int] | None) -> None:
+        self.static = steps is None
+        self.steps = np.asarray([] if steps is None else steps, dtype=np.int64)
+        self.rows = 1 if steps is None else len(self.steps)
+        self.fields: list[pa.Field] = []
+        self.arrays: list[pa.Array] = []
+
+    def offsets(self, counts: Sequence[int]) -> pa.Array:
+        """Row offsets for ``counts`` instances per row, to share between the components of an entity."""
+        if len(counts) != self.rows:
+            raise ValueError(f"{len(counts)} counts for {self.rows} rows")
+        offsets = np.zeros(self.rows + 1, dtype=np.int32)
+        np.cumsum(np.asarray(counts, dtype=np.int32), out=offsets[1:])
+        return pa.array(offsets, type=pa.int32())
+
+    def add(self, entity: str, comp: Comp, values: pa.Array, offsets: pa.Array | None = None) -> None:
+        """One component: ``values`` = all instances; ``offsets`` from ``offsets()``, default one per row."""
+        if offsets is None:
+            if len(values) != self.rows:
+                raise ValueError(f"{entity}:{comp.name}: {len(values)} values for {self.rows} rows")
+            column = values  # a plain array: Rerun makes each value a one-instance batch
+        else:
+            if len(offsets) != self.rows + 1 or offsets[-1].as_py() != len(values):
+                raise ValueError(f"{entity}:{comp.name}: offsets do not match {len(values)} values")
+            column = pa.ListArray.from_arrays(offsets, values)
+        self.fields.append(_field(entity, comp, column.type))
+        self.arrays.append(column)
+
+    def send(self, rec: rr.RecordingStream) -> None:
+        if not self.arrays or self.rows == 0:
+            return
+        if self.static:
+            batch = pa.RecordBatch.from_arrays(self.arrays, schema=pa.schema(self.fields))
+            rec.send_record_batch(batch, index=None)
+        else:
+            batch = pa.RecordBatch.from_arrays(
+                [pa.array(self.steps, type=pa.int64()), *self.arrays],
+                schema=pa.schema([_INDEX_FIELD, *self.fields]),
+            )
+            rec.send_record_batch(batch)
+
+
+# ---------------------------------------------------------------------- buffers
+
+
+@dataclass
+class _RobotRows:
+    """One robot's rows since the last flush."""
+
+    mv_fx: list[int] = field(default_factory=list)
+    mv_fy: list[int] = field(default_factory=list)
+    mv_tx: list[int] = field(default_factory=list)
+    mv_ty: list[int] = field(default_factory=list)
+    mv_action: list[str] = field(default_factory=list)
+    mv_reason: list[str] = field(default_factory=list)
+    mv_heading: list[int] = field(default_factory=list)
+    expansions: list[float] = field(default_factory=list)
+    replan_us: list[float] = field(default_factory=list)
+    auv_n: list[int] = field(default_factory=list)
+    auv_x: list[int] = field(default_factory=list)
+    auv_y: list[int] = field(default_factory=list)
+    auv_template: list[str] = field(default_factory=list)
+    auv_source: list[str] = field(default_factory=list)
+    path_n: list[int] = field(default_factory=list)  # strips per row: 0 or 1
+    path_len: list[int] = field(default_factory=list)
+    path_pts: list[int] = field(default_factory=list)  # points per strip
+    paths: list[Sequence[Cell]] = field(default_factory=list)  # the kept cells of each strip
+    dstar_steps: list[int] = field(default_factory=list)
+    dstar: list[tuple[float, float, float, float, float, float, float, int, int]] = field(
+        default_factory=list
+    )
+    belief_steps: list[int] = field(default_factory=list)
+    belief_n: list[int] = field(default_factory=list)
+    belief_x: list[int] = field(default_factory=list)
+    belief_y: list[int] = field(default_factory=list)
+
+    def clear(self) -> None:
+        for name in self.__dataclass_fields__:
+            getattr(self, name).clear()
+
+
+@dataclass
+class _RunRows:
+    """Rows of the whole run since the last flush."""
+
+    steps: list[int] = field(default_factory=list)
+    pos_x: list[int] = field(default_factory=list)  # N per step, priority order
+    pos_y: list[int] = field(default_factory=list)
+    heading: list[int] = field(default_factory=list)
+    sensed_steps: list[int] = field(default_factory=list)
+    sensed_n: list[int] = field(default_factory=list)
+    sensed_x: list[int] = field(default_factory=list)
+    sensed_y: list[int] = field(default_factory=list)
+    conf_steps: list[int] = field(default_factory=list)
+    conf_n: list[int] = field(default_factory=list)
+    conf: list[tuple[str, str, str, str, str, int]] = field(default_factory=list)
+    log_steps: list[int] = field(default_factory=list)
+    log_text: list[str] = field(default_factory=list)
+    log_level: list[str] = field(default_factory=list)
+
+    def clear(self) -> None:
+        for name in self.__dataclass_fields__:
+            getattr(self, name).clear()
+
+
+def _heading_after(rs: RobotStep) -> int:
+    """The heading at the next step: the direction of this step's move, unchanged if it stayed."""
+    d = (rs.next_position[0] - rs.position[0], rs.next_position[1] - rs.position[1])
+    return DIRECTIONS.index(d) if d in DIRECTIONS else rs.heading
+
+
+# ---------------------------------------------------------------------- the recorder
+
+
+class RerunRecorder:
+    """Writes one run to ``path`` (a ``.rrd`` file) at the given detail level.
+
+    ``detail``: ``summary`` (map, positions, moves, properties), ``standard`` (everything in the schema but
+    the g/rhs fields) or ``full`` (adds g/rhs tensors for maps of at most ``FIELD_CELL_LIMIT`` cells, when
+    the planner captured them). ``path_cap`` bounds the points per planned path. Rows are sent every
+    ``flush_every`` steps, which bounds memory on long runs.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        detail: Detail | str = "standard",
+        path_cap: int = DEFAULT_PATH_CAP,
+        flush_every: int = 1024,
+        recording_id: str | None = None,
+    ) -> None:
+        if detail not in DETAILS:
+            raise ValueError(f"detail must be one of {', '.join(DETAILS)}, not {detail!r}")
+        if path_cap < 2:
+            raise ValueError(f"path_cap must be at least 2, not {path_cap}")
+        if flush_every < 1:
+            raise ValueError(f"flush_every must be at least 1, not {flush_every}")
+        self.path = Path(path)
+        self.detail: str = detail
+        self.path_cap = path_cap
+        self.flush_every = flush_every
+        self.recording_id = recording_id
+        self.tmp_path: Path | None = None
+        self._rec: rr.RecordingStream | None = None
+        self._done = False
+
+    # ------------------------------------------------------------------ protocol
+
+    def begin(self, start: RunStart) -> None:
+        if self._rec is not None or self._done:
+            raise RuntimeError("a RerunRecorder records exactly one run")
+        n = len(start.robot_ids)
+        self._n = n
+        self._ids = list(start.robot_ids)
+        self._names = entity_names(self._ids)
+        self._standard = self.detail != "summary"
+        height, width = (int(v) for v in start.truth.shape)
+        self._fields = self.detail == "full" and width * height <= FIELD_CELL_LIMIT
+        self._order = list(range(n))
+        self._rgba = [rgba(robot_color(i)) for i in range(n)]
+        self._auv_rgba = [rgba((*robot_color(i), 220)) for i in range(n)]
+        self._last_step = -1
+        self._last_headings: list[int] = [0] * n
+        self._sensed: set[Cell] = set()
+        self._stopped: set[int] = set()
+        self._run = _RunRows()
+        self._robots = [_RobotRows() for _ in range(n)]
+        self._field_rows: dict[tuple[int, str], tuple[list[int], list[npt.NDArray[np.float32]]]] = {}
+        self._field_bytes = 0
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp_path = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp")
+        rec = rr.RecordingStream(
+            APPLICATION_ID,
+            recording_id=self.recording_id or default_recording_id(start.scenario, start.planner),
+        )
+        self._rec = rec
+        rec.set_log_time_enabled(False)
+        rec.save(
+            str(self.tmp_path), default_blueprint=make_blueprint(width, height, self.detail, self._names)
+        )
+        rec.send_recording_name(f"{start.scenario} · {start.planner} · seed {start.seed}")
+        rec.send_property(
+            PROPERTY_GROUP,
+            rr.AnyValues(
+                scenario=start.scenario,
+                description=start.description,
+                planner=start.planner,
+                seed=np.int64(start.seed),
+                cost=start.cost,
+                corner_cutting=bool(start.corner_cutting),
+                sensing_radius=np.int64(start.sensing_radius),
+                max_steps=np.int64(start.max_steps),
+                mrd_version=__version__,
+                schema_version=np.int64(SCHEMA_VERSION),
+                width=np.int64(width),
+                height=np.int64(height),
+                robot_ids=strs(self._ids),
+                robot_paths=strs(self._names),
+                starts=ints([v for c in start.starts for v in c]),
+                goals=ints([v for c in start.goals for v in c]),
+                detail=self.detail,
+                path_cap=np.int64(self.path_cap),
+                extra=json.dumps(dict(start.extra), sort_keys=True),
+            ),
+        )
+        self._log_static(start)
+        if self._standard:
+            self._log(0, f"run start: {start.scenario}, {n} robots, planner {start.planner}", "INFO")
+
+    def step(self, record: StepRecord) -> None:
+        if self._rec is None:
+            raise RuntimeError("step() before begin()")
+        t = record.step
+        if t != self._last_step + 1:
+            raise ValueError(f"steps must be consecutive from 0: got {t} after {self._last_step}")
+        robots = record.robots
+        if [rs.robot for rs in robots] != self._order:
+            robots = tuple(sorted(robots, key=lambda r: r.robot))
+        if [rs.robot for rs in robots] != self._order:
+            raise ValueError(f"step {t} must have one RobotStep per robot 0..{self._n - 1}")
+        self._last_step = t
+        run = self._run
+        run.steps.append(t)
+        standard = self._standard
+        for rs in robots:
+            (x, y), (nx, ny) = rs.position, rs.next_position
+            run.pos_x.append(x)
+            run.pos_y.append(y)
+            run.heading.append(rs.heading)
+            b = self._robots[rs.robot]
+            b.mv_fx.append(x)
+            b.mv_fy.append(y)
+            b.mv_tx.append(nx)
+            b.mv_ty.append(ny)
+            b.mv_action.append(rs.action)
+            b.mv_reason.append(rs.wait_reason)
+            b.mv_heading.append(rs.heading)
+            if standard:
+                self._buffer_standard(t, rs, b)
+        self._last_headings = [_heading_after(rs) for rs in robots]
+        if standard:
+            self._buffer_events(t, record)
+        if self._fields:
+            self._buffer_fields(t, record)
+        if len(run.steps) >= self.flush_every:
+            self._flush()
+
+    def end(self, end: RunEnd) -> None:
+        rec = self._rec
+        if rec is None or self.tmp_path is None:
+            raise RuntimeError("end() before begin()")
+        if end.steps != self._last_step + 1:
+            raise ValueError(f"RunEnd says {end.steps} steps, {self._last_step + 1} were recorded")
+        if self._standard:
+            self._log(end.steps, f"run end: {end.status} after {end.steps} steps, "
+                      f"{sum(end.reached)}/{self._n} robots at their goals", "INFO")  # fmt: skip
+        self._flush(final=(end.steps, list(end.final_positions)))
+        self._flush_fields()
+        rec.send_property(
+            PROPERTY_GROUP,
+            rr.AnyValues(
+                status=end.status,
+                steps=np.int64(end.steps),
+                reached=pa.array(list(end.reached), type=pa.bool_()),
+                final_positions=ints([v for c in end.final_positions for v in c]),
+                no_path=strs([self._ids[i] for i in end.no_path]),
+            ),
+        )
+        self._close()
+        os.replace(self.tmp_path, self.path)
+        self.tmp_path = None
+        self._done = True
+
+    def abort(self) -> None:
+        self._close()
+        if self.tmp_path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                self.tmp_path.unlink()
+            self.tmp_path = None
+        self._done = True
+
+    # ------------------------------------------------------------------ static data
+
+    def _log_static(self, start: RunStart) -> None:
+        rec = self._rec
+        assert rec is not None
+        n = self._n
+        rec.log(
+            "/world",
+            rr.AnnotationContext(
+                [rr.AnnotationInfo(id=i, label=self._ids[i], color=robot_color(i)) for i in range(n)]
+            ),
+            static=True,
+        )
+        rec.log(
+            "/world/map",
+            rr.AnnotationContext(
+                [rr.AnnotationInfo(id=c, label=lab, color=rgb) for c, lab, rgb in MAP_CLASSES]
+            ),
+            static=True,
+        )
+        rec.log(
+            "/world/map",
+            rr.SegmentationImage(np.ascontiguousarray(start.truth, dtype=np.uint8), draw_order=-10.0),
+            static=True,
+        )
+        class_ids = np.arange(n, dtype=np.uint16)
+        rec.log(
+            "/world/robots",
+            rr.Points2D.from_fields(class_ids=class_ids, labels=self._ids, radii=0.35, draw_order=30.0),
+            static=True,
+        )
+        rec.log(
+            "/world/goals",
+            rr.Points2D(
+                centres([g[0] for g in start.goals], [g[1] for g in start.goals]),
+                class_ids=class_ids,
+                radii=0.15,
+                show_labels=False,
+                draw_order=20.0,
+            ),
+            static=True,
+        )
+        if not self._standard:
+            return
+        rec.log(
+            "/world/headings",
+            rr.Arrows2D.from_fields(class_ids=class_ids, show_labels=False, draw_order=31.0),
+            static=True,
+        )
+
+    # ------------------------------------------------------------------ buffering
+
+    def _buffer_standard(self, t: int, rs: RobotStep, b: _RobotRows) -> None:
+        ids = self._ids
+        b.auv_n.append(len(rs.auvs))
+        for a in rs.auvs:
+            b.auv_x.append(a.cell[0])
+            b.auv_y.append(a.cell[1])
+            b.auv_template.append(a.template)
+            b.auv_source.append(ids[a.source])
+        path = rs.planned_path
+        b.path_len.append(len(path))
+        if path:
+            kept = path[: self.path_cap]
+            b.path_n.append(1)
+            b.path_pts.append(len(kept))
+            b.paths.append(kept)
+        else:
+            b.path_n.append(0)
+        keys = rs.keys
+        if keys is not None:
+            b.dstar_steps.append(t)
+            b.dstar.append(
+                (keys.km, keys.start_key[0], keys.start_key[1], keys.top_key[0], keys.top_key[1],
+                 keys.g_start, keys.rhs_start, keys.queue_size, keys.expansions)
+            )  # fmt: skip
+            b.expansions.append(float(keys.expansions))
+        else:
+            b.expansions.append(0.0)
+        b.replan_us.append(float(rs.replan_us))
+        if rs.discovered:
+            b.belief_steps.append(t)
+            b.belief_n.append(len(rs.discovered))
+            for c in rs.discovered:
+                b.belief_x.append(c[0])
+                b.belief_y.append(c[1])
+
+    def _buffer_events(self, t: int, record: StepRecord) -> None:
+        run, ids = self._run, self._ids
+        grew = False
+        for rs in record.robots:
+            for c in rs.discovered:
+                if c not in self._sensed:
+                    self._sensed.add(c)
+                    grew = True
+            if rs.action == "stopped" and rs.robot not in self._stopped:
+                self._stopped.add(rs.robot)
+                self._log(t, f"step {t}: {ids[rs.robot]} stopped: no path", "WARN")
+        if grew:
+            known = sorted(self._sensed, key=lambda cell: (cell[1], cell[0]))
+            run.sensed_steps.append(t)
+            run.sensed_n.append(len(known))
+            run.sensed_x.extend(cell[0] for cell in known)
+            run.sensed_y.extend(cell[1] for cell in known)
+        if record.conflicts:
+            run.conf_steps.append(t)
+            run.conf_n.append(len(record.conflicts))
+            for ev in record.conflicts:
+                hi, lo, tg = ids[ev.higher], ids[ev.lower], ids[ev.target]
+                run.conf.append((ev.kind, hi, lo, tg, ev.template, len(ev.cells)))
+                self._log(
+                    t,
+                    f"step {t}: {ev.kind} {hi} > {lo}: {ev.template} ({len(ev.cells)} cells) for {tg}",
+                    "WARN",
+                )
+
+    def _log(self, t: int, text: str, level: str) -> None:
+        run = self._run
+        run.log_steps.append(t)
+        run.log_text.append(text)
+        run.log_level.append(level)
+
+    def _buffer_fields(self, t: int, record: StepRecord) -> None:
+        """g/rhs fields are big: kept as float32 (inf -> NaN) and sent once ``FIELD_FLUSH_BYTES`` pile up."""
+        for rs in record.robots:
+            for label, arr in (("g", rs.g_field), ("rhs", rs.rhs_field)):
+                if arr is None:
+                    continue
+                data = np.asarray(arr, dtype=np.float32)
+                data = np.where(np.isfinite(data), data, np.float32(np.nan))
+                steps, values = self._field_rows.setdefault((rs.robot, label), ([], []))
+                steps.append(t)
+                values.append(data)
+                self._field_bytes += data.nbytes
+        if self._field_bytes >= FIELD_FLUSH_BYTES:
+            self._flush_fields()
+
+    def _flush_fields(self) -> None:
+        rec = self._rec
+        assert rec is not None
+        for (i, label), (steps, values) in self._field_rows.items():
+            if steps:
+                cols = Columns(steps)
+                cols.add(f"/robots/{self._names[i]}/{label}", TENSOR_DATA, tensors(values, ("y", "x")))
+                cols.send(rec)
+        self._field_rows.clear()
+        self._field_bytes = 0
+
+    # ------------------------------------------------------------------ sending
+
+    def _flush(self, final: tuple[int, list[Cell]] | None = None) -> None:
+        """Send the buffered rows; ``final`` = (T, p_T) adds the last positions and clears paths and AUVs."""
+        rec = self._rec
+        assert rec is not None
+        run, n, standard = self._run, self._n, self._standard
+        move_steps = list(run.steps)
+        pos_steps = list(move_steps)
+        pos_x, pos_y, heading = run.pos_x, run.pos_y, run.heading
+        if final is not None:
+            pos_steps.append(final[0])
+            pos_x.extend(c[0] for c in final[1])
+            pos_y.extend(c[1] for c in final[1])
+            heading.extend(self._last_headings)
+
+        # steps 0..T (with the final step): positions, headings, paths and AUVs
+        at_pos = Columns(pos_steps)
+        per_row = at_pos.offsets([n] * len(pos_steps))
+        xy = centres(pos_x, pos_y)
+        at_pos.add("/world/robots", POINTS_POS, vec2(xy), per_row)
+        robots = self._robots
+        if standard:
+            vectors = np.asarray(DIRECTIONS, dtype=np.float32)[np.asarray(heading, dtype=np.int64) % 8]
+            at_pos.add("/world/headings", ARROWS_ORIGINS, vec2(xy), per_row)
+            at_pos.add("/world/headings", ARROWS_VECTORS, vec2(vectors * np.float32(HEADING_LENGTH)), per_row)
+            extra = [0] if final is not None else []  # the empty row at step T
+            # one Arrow array per field for all robots, cut into zero-copy slices: ~10x fewer conversions
+            n_auv = [len(b.auv_x) for b in robots]
+            auv_x, auv_y = _cat([b.auv_x for b in robots]), _cat([b.auv_y for b in robots])
+            k = len(auv_x)
+            auv_xy = _slices(vec2(centres(auv_x, auv_y)), n_auv)
+            auv_half = _slices(vec2(np.full((k, 2), 0.5, dtype=np.float32)), n_auv)
+            auv_rgba = _slices(pa.array(np.repeat(np.asarray(self._auv_rgba, np.uint32), n_auv)), n_auv)
+            auv_xi, auv_yi = _slices(pa.array(auv_x), n_auv), _slices(pa.array(auv_y), n_auv)
+            auv_tpl = _slices(strs(list(chain.from_iterable(b.auv_template for b in robots))), n_auv)
+            auv_src = _slices(strs(list(chain.from_iterable(b.auv_source for b in robots))), n_auv)
+            n_pts = [sum(b.path_pts) for b in robots]
+            n_strips = [len(b.path_pts) for b in robots]
+            # cells -> flat x0, y0, x1, y1, ... in C (a per-cell Python loop costs more than planning)
+            cells = chain.from_iterable(chain.from_iterable(chain.from_iterable(b.paths for b in robots)))
+            flat = np.fromiter(cells, np.float32, 2 * sum(n_pts)).reshape(-1, 2) + np.float32(0.5)
+            points = _slices(vec2(flat), n_pts)
+            strip_rgba = _slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), n_strips)), n_strips)
+            for i, (name, b) in enumerate(zip(self._names, robots, strict=True)):
+                auv = f"/robots/{name}/auv"
+                counts = at_pos.offsets(b.auv_n + extra)
+                at_pos.add(auv, BOXES_CENTERS, auv_xy[i], counts)
+                at_pos.add(auv, BOXES_HALF, auv_half[i], counts)
+                at_pos.add(auv, BOXES_COLORS, auv_rgba[i], counts)
+                at_pos.add(auv, Comp("x"), auv_xi[i], counts)
+                at_pos.add(auv, Comp("y"), auv_yi[i], counts)
+                at_pos.add(auv, Comp("template"), auv_tpl[i], counts)
+                at_pos.add(auv, Comp("source"), auv_src[i], counts)
+                offsets = np.zeros(len(b.path_pts) + 1, dtype=np.int32)
+                np.cumsum(np.asarray(b.path_pts, dtype=np.int32), out=offsets[1:])
+                strips = pa.ListArray.from_arrays(pa.array(offsets, type=pa.int32()), points[i], type=STRIP2)
+                path = f"/robots/{name}/path"
+                per_strip = at_pos.offsets(b.path_n + extra)
+                at_pos.add(path, STRIPS, strips, per_strip)
+                at_pos.add(path, STRIPS_COLORS, strip_rgba[i], per_strip)
+                at_pos.add(path, Comp("length"), ints(b.path_len + extra))
+        at_pos.send(rec)
+
+        # steps 0..T-1: moves and metrics
+        m = len(move_steps)
+        if m:
+            at_move = Columns(move_steps)
+            every = [m] * n
+
+            def per_robot(values: list[list[int]] | list[list[float]], dtype: type) -> list[pa.Array]:
+                return _slices(pa.array(np.fromiter(chain.from_iterable(values), dtype, n * m)), every)
+
+            fx, fy = (
+                per_robot([b.mv_fx for b in robots], np.int64),
+                per_robot([b.mv_fy for b in robots], np.int64),
+            )
+            tx, ty = (
+                per_robot([b.mv_tx for b in robots], np.int64),
+                per_robot([b.mv_ty for b in robots], np.int64),
+            )
+            head = per_robot([b.mv_heading for b in robots], np.int64)
+            action = _slices(strs(list(chain.from_iterable(b.mv_action for b in robots))), every)
+            reason = _slices(strs(list(chain.from_iterable(b.mv_reason for b in robots))), every)
+            for i, name in enumerate(self._names):
+                mv = f"/robots/{name}/move"
+                at_move.add(mv, Comp("from_x"), fx[i])
+                at_move.add(mv, Comp("from_y"), fy[i])
+                at_move.add(mv, Comp("to_x"), tx[i])
+                at_move.add(mv, Comp("to_y"), ty[i])
+                at_move.add(mv, Comp("action"), action[i])
+                at_move.add(mv, Comp("wait_reason"), reason[i])
+                at_move.add(mv, Comp("heading"), head[i])
+            if standard:
+                expansions = per_robot([b.expansions for b in robots], np.float64)
+                replan = per_robot([b.replan_us for b in robots], np.float64)
+                colors = _slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), m)), every)
+                for i, name in enumerate(self._names):
+                    for metric, values in (("expansions", expansions[i]), ("replan_us", replan[i])):
+                        at_move.add(f"/metrics/{name}/{metric}", SCALARS, values)
+                        at_move.add(f"/metrics/{name}/{metric}", SERIES_COLORS, colors[i])
+            at_move.send(rec)
+
+        if standard:
+            self._flush_sparse(rec)
+        run.clear()
+        for b in self._robots:
+            b.clear()
+
+    def _flush_sparse(self, rec: rr.RecordingStream) -> None:
+        """Entities with rows only at some steps: one batch each (a shared batch would need null rows)."""
+        run = self._run
+        for name, b in zip(self._names, self._robots, strict=True):
+            if b.dstar_steps:
+                cols = Columns(b.dstar_steps)
+                dstar = f"/robots/{name}/dstar"
+                values = list(zip(*b.dstar, strict=True))
+                for k, key in enumerate(("km", "k1", "k2", "top_k1", "top_k2", "g", "rhs")):
+                    cols.add(dstar, Comp(key), floats(values[k]))
+                cols.add(dstar, Comp("queue_size"), ints(values[7]))
+                cols.add(dstar, Comp("expansions"), ints(values[8]))
+                cols.send(rec)
+            if b.belief_steps:
+                cols = Columns(b.belief_steps)
+                belief = f"/robots/{name}/belief"
+                counts = cols.offsets(b.belief_n)
+                cols.add(belief, POINTS_POS, vec2(centres(b.belief_x, b.belief_y)), counts)
+                cols.add(belief, Comp("x"), ints(b.belief_x), counts)
+                cols.add(belief, Comp("y"), ints(b.belief_y), counts)
+                cols.send(rec)
+        if run.sensed_steps:
+            cols = Columns(run.sensed_steps)
+            k = len(run.sensed_x)
+            counts = cols.offsets(run.sensed_n)
+            sensed = "/world/sensed"
+            cols.add(sensed, BOXES_CENTERS, vec2(centres(run.sensed_x, run.sensed_y)), counts)
+            cols.add(sensed, BOXES_HALF, vec2(np.full((k, 2), 0.4, dtype=np.float32)), counts)
+            cols.add(sensed, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
+            cols.add(sensed, BOXES_COLORS, pa.array([rgba(SENSED_COLOR)] * k, pa.uint32()), counts)
+            cols.send(rec)
+        if run.conf_steps:
+            cols = Columns(run.conf_steps)
+            counts = cols.offsets(run.conf_n)
+            kind, higher, lower, target, template, n_cells = zip(*run.conf, strict=True)
+            conflicts = "/events/conflicts"
+            for key, vals in (("type", kind), ("higher", higher), ("lower", lower), ("target", target),
+                              ("template", template)):  # fmt: skip
+                cols.add(conflicts, Comp(key), strs(vals), counts)
+            cols.add(conflicts, Comp("n_cells"), ints(n_cells), counts)
+            cols.send(rec)
+        if run.log_steps:
+            cols = Columns(run.log_steps)
+            cols.add("/events/log", LOG_TEXT, strs(run.log_text))
+            cols.add("/events/log", LOG_LEVEL, strs(run.log_level))
+            cols.send(rec)
+
+    def _close(self) -> None:
+        """Close the sink (writes the footer) and free the stream: streams leak unless cleaned up."""
+        rec, self._rec = self._rec, None
+        if rec is None:
+            return
+        rec.disconnect()
+        del rec
+        rerun_bindings.flush_and_cleanup_orphaned_recordings()

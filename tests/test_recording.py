@@ -1,0 +1,519 @@
+"""Acceptance tests of the Rerun recorder (issue 4).
+
+Every check reads the file back with ``rerun.chunk.RrdReader`` directly (never through ``mrd.analysis``)
+and compares it with the events the planner yielded, kept aside while recording.
+"""
+
+from __future__ import annotations
+
+import glob
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rerun as rr
+from mrd.recorders import NullRecorder, Recorder, RerunRecorder, record_run
+from mrd.recorders.base import Event
+from typer.testing import CliRunner
+
+from mrd.events import AuvCell, ConflictEvent, DStarKeys, RobotStep, RunEnd, RunStart, StepRecord
+from mrd.scenario import list_scenarios, load_scenario
+from mrd.simulate import RunResult, iter_run
+
+# ---------------------------------------------------------------- reading helpers (RrdReader only)
+
+
+def rows(path: Path, entity: str, component: str | None = None) -> list[dict[str, Any]]:
+    """Temporal rows of exactly ``entity`` as dicts {step, <component>: list of instances}, sorted by step
+    (and log order within a step). Components split over chunks are re-joined by row id."""
+    by_row: dict[bytes, dict[str, Any]] = {}
+    stream = rr.chunk.RrdReader(path).store().stream().filter(content=entity)
+    for chunk in stream.to_chunks():
+        if chunk.is_static or chunk.entity_path != entity:
+            continue
+        rb = chunk.to_record_batch()
+        data = rb.to_pydict()
+        for k, rid in enumerate(data["rerun.controls.RowId"]):
+            row = by_row.setdefault(rid, {"step": data["step"][k], "_rid": rid})
+            for name in rb.schema.names:
+                if (rb.schema.field(name).metadata or {}).get(b"rerun:kind") == b"data":
+                    row[name] = data[name][k]
+    out = sorted(by_row.values(), key=lambda r: (r["step"], r["_rid"]))
+    if component is not None:
+        out = [r for r in out if component in r]
+    return out
+
+
+def static_values(path: Path, entity: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for chunk in rr.chunk.RrdReader(path).store().stream().filter(content=entity).to_chunks():
+        if not chunk.is_static or chunk.entity_path != entity:
+            continue
+        rb = chunk.to_record_batch()
+        for name in rb.schema.names:
+            if (rb.schema.field(name).metadata or {}).get(b"rerun:kind") == b"data":
+                out[name] = rb.column(name)[0].as_py()
+    return out
+
+
+def entity_paths(path: Path) -> set[str]:
+    return {c.entity_path for c in rr.chunk.RrdReader(path).store().stream().to_chunks()}
+
+
+def cell_of(point: list[float]) -> tuple[int, int]:
+    x, y = point
+    assert math.isclose(x % 1, 0.5) and math.isclose(y % 1, 0.5), point
+    return math.floor(x), math.floor(y)
+
+
+# ---------------------------------------------------------------- recording helpers
+
+
+def tee(events: Iterator[Event], kept: list[Event]) -> Iterator[Event]:
+    for ev in events:
+        kept.append(ev)
+        yield ev
+
+
+def record(scenario: str, path: Path, detail: str = "standard", **kw: Any) -> RunResult:
+    sc = load_scenario(scenario)
+    kept: list[Event] = []
+    capture = detail == "full"
+    record_run(tee(iter_run(sc, capture_fields=capture), kept), RerunRecorder(path, detail=detail, **kw))
+    start, *steps, end = kept
+    assert isinstance(start, RunStart) and isinstance(end, RunEnd)
+    return RunResult(start, end, [s for s in steps if isinstance(s, StepRecord)])
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RunResult]:
+    path = tmp_path_factory.mktemp("rec") / "demo.rrd"
+    return path, record("paper/demo", path)
+
+
+# ---------------------------------------------------------------- acceptance on a paper scene
+
+
+def test_demo_scene_exercises_the_schema(demo: tuple[Path, RunResult]) -> None:
+    """The scene itself must have what the other tests compare: otherwise they prove little."""
+    _, res = demo
+    assert len(res.start.robot_ids) >= 3 and (res.start.truth == 2).any()
+    assert any(s.conflicts for s in res.steps)
+    assert any(rs.auvs for s in res.steps for rs in s.robots)
+    assert any(rs.discovered for s in res.steps for rs in s.robots)
+    assert any(rs.action == "wait" for s in res.steps for rs in s.robots)
+
+
+def test_positions_at_every_step_equal_the_trajectories(demo: tuple[Path, RunResult]) -> None:
+    path, res = demo
+    T = res.end.steps
+    pos = rows(path, "/world/robots", "Points2D:positions")
+    assert [r["step"] for r in pos] == list(range(T + 1))
+    trajs = res.trajectories
+    for r in pos:
+        cells = [cell_of(p) for p in r["Points2D:positions"]]
+        assert cells == [tuple(traj[r["step"]]) for traj in trajs]
+    labels = static_values(path, "/world/robots")["Points2D:labels"]
+    assert labels == list(res.start.robot_ids)
+
+
+def test_moves_at_every_step(demo: tuple[Path, RunResult]) -> None:
+    path, res = demo
+    T = res.end.steps
+    for i, rid in enumerate(res.start.robot_ids):
+        mv = rows(path, f"/robots/{rid}/move", "action")
+        assert [r["step"] for r in mv] == list(range(T))
+        for r, step in zip(mv, res.steps, strict=True):
+            rs = step.robots[i]
+            got = tuple(
+                r[k] for k in ("from_x", "from_y", "to_x", "to_y", "action", "wait_reason", "heading")
+            )
+            want = ([rs.position[0]], [rs.position[1]], [rs.next_position[0]], [rs.next_position[1]],
+                    [rs.action], [rs.wait_reason], [rs.heading])  # fmt: skip
+            assert got == want, (rid, r["step"])
+
+
+def test_auvs_at_every_step_with_their_templates(demo: tuple[Path, RunResult]) -> None:
+    path, res = demo
+    T = res.end.steps
+    ids = res.start.robot_ids
+    for i, rid in enumerate(ids):
+        auv = rows(path, f"/robots/{rid}/auv", "Boxes2D:centers")
+        assert [r["step"] for r in auv] == list(range(T + 1))
+        assert auv[-1]["Boxes2D:centers"] == []  # cleared at the final step
+        for r, step in zip(auv, res.steps, strict=False):
+            want = step.robots[i].auvs
+            assert [cell_of(c) for c in r["Boxes2D:centers"]] == [a.cell for a in want]
+            assert list(zip(r["x"], r["y"], strict=True)) == [a.cell for a in want]
+            assert r["template"] == [a.template for a in want]
+            assert r["source"] == [ids[a.source] for a in want]
+
+
+def test_conflicts_match_the_planner(demo: tuple[Path, RunResult]) -> None:
+    path, res = demo
+    ids = res.start.robot_ids
+    want = [(c.step, c.kind, ids[c.higher], ids[c.lower], ids[c.target], c.template, len(c.cells))
+            for s in res.steps for c in s.conflicts]  # fmt: skip
+    got = []
+    for r in rows(path, "/events/conflicts", "type"):
+        for j in range(len(r["type"])):
+            got.append((r["step"], r["type"][j], r["higher"][j], r["lower"][j], r["target"][j],
+                        r["template"][j], r["n_cells"][j]))  # fmt: skip
+    assert got == want and want
+    log = [t for r in rows(path, "/events/log", "TextLog:text") for t in r["TextLog:text"]]
+    assert sum(" > " in t for t in log) == len(want)
+
+
+def test_dstar_paths_metrics_and_belief(demo: tuple[Path, RunResult]) -> None:
+    path, res = demo
+    T = res.end.steps
+    for i, rid in enumerate(res.start.robot_ids):
+        dstar = {r["step"]: r for r in rows(path, f"/robots/{rid}/dstar", "km")}
+        for step in res.steps:
+            keys = step.robots[i].keys
+            if keys is None:
+                assert step.step not in dstar
+                continue
+            r = dstar[step.step]
+            assert (r["km"], r["k1"], r["k2"], r["top_k1"], r["top_k2"], r["g"], r["rhs"]) == (
+                [keys.km], [keys.start_key[0]], [keys.start_key[1]], [keys.top_key[0]], [keys.top_key[1]],
+                [keys.g_start], [keys.rhs_start])  # fmt: skip
+            assert (r["queue_size"], r["expansions"]) == ([keys.queue_size], [keys.expansions])
+        paths = rows(path, f"/robots/{rid}/path", "LineStrips2D:strips")
+        assert [r["step"] for r in paths] == list(range(T + 1))
+        for r, step in zip(paths, res.steps, strict=False):
+            planned = step.robots[i].planned_path
+            assert r["length"] == [len(planned)]
+            if planned:
+                (strip,) = r["LineStrips2D:strips"]
+                assert [cell_of(p) for p in strip] == list(planned[:64])
+        exp = rows(path, f"/metrics/{rid}/expansions", "Scalars:scalars")
+        assert [r["step"] for r in exp] == list(range(T))
+        belief = {
+            r["step"]: list(zip(r["x"], r["y"], strict=True))
+            for r in rows(path, f"/robots/{rid}/belief", "x")
+        }
+        assert belief == {s.step: list(s.robots[i].discovered) for s in res.steps if s.robots[i].discovered}
+
+
+def test_map_and_properties(demo: tuple[Path, RunResult]) -> None:
+    path, res = demo
+    img = static_values(path, "/world/map")
+    fmt = img["SegmentationImage:format"][0]
+    h, w = res.start.truth.shape
+    assert (fmt["width"], fmt["height"]) == (w, h)
+    buf = np.asarray(img["SegmentationImage:buffer"][0], dtype=np.uint8).reshape(h, w)
+    assert (buf == res.start.truth).all() and (buf == 2).any()
+    props = static_values(path, "/__properties/mrd")
+    assert props["scenario"] == ["paper/demo"] and props["planner"] == ["mrdstar"]
+    assert props["schema_version"] == [1] and props["robot_ids"] == list(res.start.robot_ids)
+    assert props["starts"] == [v for c in res.start.starts for v in c]
+    assert props["status"] == [res.end.status] and props["steps"] == [res.end.steps]
+    assert props["reached"] == list(res.end.reached)
+    assert props["sensing_radius"] == [res.start.sensing_radius] and props["cost"] == [res.start.cost]
+    assert props["mrd_version"] and props["detail"] == ["standard"]
+
+
+def test_blueprint_is_embedded(demo: tuple[Path, RunResult]) -> None:
+    path, _ = demo
+    reader = rr.chunk.RrdReader(path)
+    (bp,) = reader.blueprints()
+    views = {}
+    for chunk in reader.stream(store=bp).to_chunks():
+        d = chunk.to_record_batch().to_pydict()
+        if "ViewBlueprint:class_identifier" in d:
+            views[d["ViewBlueprint:display_name"][0][0]] = d["ViewBlueprint:class_identifier"][0][0]
+    assert views == {"Grid": "2D", "Expansions per step": "TimeSeries", "Replan time (µs)": "TimeSeries",
+                     "Conflicts": "TextLog"}  # fmt: skip
+
+
+def archetype_fields(path: Path) -> dict[str, tuple[str, str, str]]:
+    """component -> (archetype, component type, Arrow type) of every archetype column in a file."""
+    out: dict[str, tuple[str, str, str]] = {}
+    for chunk in rr.chunk.RrdReader(path).store().stream().to_chunks():
+        for f in chunk.to_record_batch().schema:
+            md = f.metadata or {}
+            if md.get(b"rerun:kind") == b"data" and b"rerun:archetype" in md:
+                key = md[b"rerun:component"].decode()
+                value = (md[b"rerun:archetype"].decode(), md[b"rerun:component_type"].decode(), str(f.type))
+                assert out.setdefault(key, value) == value, (key, out[key], value)
+    return out
+
+
+def test_fast_columns_are_what_rerun_archetypes_write(tmp_path: Path) -> None:
+    """The recorder builds Arrow columns itself (for speed): they must be exactly Rerun's own."""
+    mine = tmp_path / "mine.rrd"
+    record("paper/demo", mine, detail="full")
+    ref = tmp_path / "ref.rrd"
+    rec = rr.RecordingStream("ref", recording_id="ref")
+    rec.save(ref)
+    rec.set_time("step", sequence=0)
+    xy = np.zeros((2, 2), dtype=np.float32)
+    for entity, archetype in (
+        (
+            "p",
+            rr.Points2D(
+                xy, class_ids=[0, 1], labels=["a", "b"], radii=0.3, draw_order=1.0, show_labels=False
+            ),
+        ),
+        ("a", rr.Arrows2D(origins=xy, vectors=xy, class_ids=[0, 1], show_labels=False, draw_order=1.0)),
+        ("b", rr.Boxes2D(centers=xy, half_sizes=xy, colors=[1, 2], radii=0.1, draw_order=1.0)),
+        ("l", rr.LineStrips2D([xy], colors=[1], radii=0.1, draw_order=1.0)),
+        ("s", rr.Scalars([1.0])),
+        ("sl", rr.SeriesLines(colors=[1], names=["x"])),
+        ("t", rr.TextLog("x", level="WARN")),
+        ("g", rr.Tensor(np.zeros((2, 3), dtype=np.float32), dim_names=["y", "x"])),
+    ):
+        rec.log(entity, archetype)
+    rec.disconnect()
+    reference = archetype_fields(ref)
+    got = archetype_fields(mine)
+    assert {"Points2D:positions", "LineStrips2D:strips", "Boxes2D:half_sizes", "Tensor:data"} <= set(got)
+    for component, value in got.items():
+        if component.startswith(("AnnotationContext", "SegmentationImage", "RecordingInfo")):
+            continue
+        assert reference.get(component) == value, component
+
+
+# ---------------------------------------------------------------- detail levels
+
+
+def test_summary_has_positions_and_moves_only(tmp_path: Path) -> None:
+    path = tmp_path / "s.rrd"
+    res = record("paper/cst3-n", path, detail="summary")
+    paths = entity_paths(path)
+    assert not any(p.endswith("/dstar") or p.startswith(("/events", "/metrics")) for p in paths)
+    assert not any(p.endswith(("/auv", "/path")) for p in paths)
+    assert len(rows(path, "/world/robots", "Points2D:positions")) == res.end.steps + 1
+    for rid in res.start.robot_ids:
+        assert len(rows(path, f"/robots/{rid}/move", "action")) == res.end.steps
+
+
+def test_full_adds_g_and_rhs_fields(tmp_path: Path) -> None:
+    path = tmp_path / "f.rrd"
+    res = record("paper/worked-example", path, detail="full")
+    rid = res.start.robot_ids[0]
+    g = rows(path, f"/robots/{rid}/g", "Tensor:data")
+    assert [r["step"] for r in g] == [s.step for s in res.steps if s.robots[0].g_field is not None]
+    assert g, "the planner captured no fields"
+    first = res.steps[0].robots[0].g_field
+    assert first is not None
+    data = np.asarray(g[0]["Tensor:data"][0]["buffer"], dtype=np.float32).reshape(first.shape)
+    want = np.where(np.isfinite(first), first, np.nan).astype(np.float32)
+    assert np.array_equal(data, want, equal_nan=True)
+    assert "/robots/R1/rhs" in entity_paths(path)
+
+
+@pytest.mark.parametrize("flush_every", [3, 4])
+def test_many_blocks_of_steps_read_back_identically(tmp_path: Path, flush_every: int) -> None:
+    """Small blocks split every entity over several chunks (4 divides the demo's 16 steps, so the last
+    block holds only the final step): nothing may be lost, duplicated or reordered."""
+    path = tmp_path / "blocks.rrd"
+    res = record("paper/demo", path, flush_every=flush_every)
+    assert res.end.steps == 16
+    pos = rows(path, "/world/robots", "Points2D:positions")
+    assert [[cell_of(p) for p in r["Points2D:positions"]] for r in pos] == [
+        [tuple(t[k]) for t in res.trajectories] for k in range(res.end.steps + 1)
+    ]
+    for i, rid in enumerate(res.start.robot_ids):
+        auv = rows(path, f"/robots/{rid}/auv", "x")
+        assert [r["step"] for r in auv] == list(range(res.end.steps + 1))
+        assert [r["x"] for r in auv[:-1]] == [[a.cell[0] for a in s.robots[i].auvs] for s in res.steps]
+        assert [r["step"] for r in rows(path, f"/robots/{rid}/move", "action")] == list(range(res.end.steps))
+    log = rows(path, "/events/log", "TextLog:text")
+    assert sum(len(r["TextLog:text"]) for r in log) == 2 + sum(len(s.conflicts) for s in res.steps)
+
+
+# ---------------------------------------------------------------- a hand-made run: exact values
+
+
+def tiny_run() -> list[Event]:
+    """2 robots, 3 steps, one CST3, one wait, one hidden obstacle sensed, an infinite g."""
+    truth = np.zeros((4, 5), dtype=np.uint8)
+    truth[1, 2], truth[2, 3] = 1, 2
+    start = RunStart(scenario="test/tiny", planner="mrdstar", seed=7, cost="unit", corner_cutting=False,
+                     sensing_radius=1, max_steps=10, truth=truth, robot_ids=("A", "b/2"),
+                     starts=((0, 0), (4, 3)), goals=((3, 0), (1, 3)))  # fmt: skip
+    traj = [[(0, 0), (1, 0), (2, 0), (3, 0)], [(4, 3), (4, 3), (3, 3), (2, 3)]]
+    steps: list[Event] = []
+    for t in range(3):
+        robots = []
+        for i in range(2):
+            p, q = traj[i][t], traj[i][t + 1]
+            robots.append(RobotStep(
+                robot=i, position=p, heading=2 if i == 0 else 6, next_position=q,
+                action="move" if p != q else "wait", wait_reason="" if p != q else "no_path_auv",
+                auvs=(AuvCell((3, 2), "AUVT1", 0),) if (i, t) == (1, 0) else (),
+                planned_path=tuple(traj[i][t:]), discovered=((3, 2),) if (i, t) == (1, 1) else (),
+                keys=DStarKeys(km=float(t), start_key=(3.0 - t, 3.0 - t), top_key=(3.0, 3.0), queue_size=4,
+                               expansions=5 + t, g_start=math.inf if t == 0 else 2.0, rhs_start=2.0),
+                replan_us=12.5))  # fmt: skip
+        conf = (ConflictEvent(0, "CST3", 0, 1, 1, "AUVT1", ((3, 2),)),) if t == 0 else ()
+        steps.append(StepRecord(step=t, robots=tuple(robots), conflicts=conf))
+    end = RunEnd(steps=3, final_positions=((3, 0), (2, 3)), reached=(True, False), status="max_steps")
+    return [start, *steps, end]
+
+
+def test_tiny_run_exact_values(tmp_path: Path) -> None:
+    path = tmp_path / "tiny.rrd"
+    record_run(iter(tiny_run()), RerunRecorder(path))
+    props = static_values(path, "/__properties/mrd")
+    assert (
+        props["robot_paths"] == ["A", "b_2"]
+        and props["no_path"] == []
+        and props["final_positions"] == [3, 0, 2, 3]
+    )
+    wait = rows(path, "/robots/b_2/move", "action")[0]
+    assert (wait["action"], wait["wait_reason"]) == (["wait"], ["no_path_auv"])
+    assert rows(path, "/robots/b_2/dstar", "g")[0]["g"] == [math.inf]
+    assert [r["x"] for r in rows(path, "/robots/A/auv", "x")] == [[], [], [], []]
+    sensed = rows(path, "/world/sensed", "Boxes2D:centers")
+    assert [(r["step"], [cell_of(c) for c in r["Boxes2D:centers"]]) for r in sensed] == [(1, [(3, 2)])]
+    heads = rows(path, "/world/headings", "Arrows2D:vectors")
+    assert len(heads) == 4
+    vx, vy = heads[-1]["Arrows2D:vectors"][1]  # b/2 ends moving west
+    assert vx < 0 and vy == 0
+
+
+def test_zero_step_run(tmp_path: Path) -> None:
+    """Every robot starts on its goal: T = 0, positions at step 0 only, no moves."""
+    start, *_ = tiny_run()
+    assert isinstance(start, RunStart)
+    end = RunEnd(steps=0, final_positions=start.starts, reached=(True, True), status="solved")
+    path = tmp_path / "zero.rrd"
+    record_run(iter([start, end]), RerunRecorder(path))
+    assert [r["step"] for r in rows(path, "/world/robots", "Points2D:positions")] == [0]
+    assert rows(path, "/robots/A/move") == [] and rows(path, "/robots/A/auv", "x")[0]["x"] == []
+    assert static_values(path, "/__properties/mrd")["steps"] == [0]
+
+
+# ---------------------------------------------------------------- atomicity
+
+
+def failing(events: list[Event], after: int, exc: BaseException) -> Iterator[Event]:
+    for k, ev in enumerate(events):
+        if k == after:
+            raise exc
+        yield ev
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("planner broke"), KeyboardInterrupt()])
+def test_failed_run_leaves_no_file(tmp_path: Path, exc: BaseException) -> None:
+    path = tmp_path / "x.rrd"
+    with pytest.raises(type(exc)):
+        record_run(failing(tiny_run(), 3, exc), RerunRecorder(path))
+    assert os.listdir(tmp_path) == []
+
+
+def test_record_run_rejects_malformed_streams_and_aborts() -> None:
+    class Spy(NullRecorder):
+        aborted = 0
+
+        def abort(self) -> None:
+            self.aborted += 1
+
+    ev = tiny_run()
+    for bad in (ev[1:], ev[:-1], [*ev, ev[1]]):
+        spy = Spy()
+        with pytest.raises(ValueError):
+            record_run(iter(bad), spy)
+        assert spy.aborted == 1
+    assert isinstance(RerunRecorder("x.rrd"), Recorder)
+    assert record_run(iter(ev), NullRecorder()).steps == 3
+
+
+# ---------------------------------------------------------------- CLI
+
+runner = CliRunner()
+
+
+def cli(args: list[str]) -> Any:
+    from mrd.cli import _register, app
+
+    _register()
+    return runner.invoke(app, args)
+
+
+def test_cli_default_demo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    result = cli(["record"])
+    assert result.exit_code == 0, result.output
+    assert "mrd-paper-demo.rrd" in result.output and "mrd view" in result.output
+    assert os.listdir(tmp_path) == ["mrd-paper-demo.rrd"]
+    assert static_values(tmp_path / "mrd-paper-demo.rrd", "/__properties/mrd")["scenario"] == ["paper/demo"]
+
+
+def test_cli_glob_writes_one_file_each(tmp_path: Path) -> None:
+    out = tmp_path / "recs"
+    result = cli(["record", "paper/cst3-n*", "-o", str(out), "--detail", "summary"])
+    assert result.exit_code == 0, result.output
+    want = sorted(f"mrd-{n.replace('/', '-')}.rrd" for n in list_scenarios("paper/cst3-n*"))
+    assert sorted(os.listdir(out)) == want and len(want) == 3
+
+
+MOVINGAI = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "movingai"
+
+
+@pytest.mark.skipif(not MOVINGAI.is_dir(), reason="needs ../shared/benchmarks/movingai")
+def test_cli_movingai_input(tmp_path: Path) -> None:
+    out = tmp_path / "m.rrd"
+    args = ["record", "--map", str(MOVINGAI / "maps" / "random-32-32-10.map"), "--agents", "3",
+            "--scen", str(MOVINGAI / "scen" / "random-32-32-10-random-1.scen"), "-o", str(out)]  # fmt: skip
+    result = cli(args)
+    assert result.exit_code == 0, result.output
+    props = static_values(out, "/__properties/mrd")
+    assert props["robot_ids"] == ["R1", "R2", "R3"] and props["width"] == [32] and props["status"]
+    assert len(rows(out, "/world/robots", "Points2D:positions")) == props["steps"][0] + 1
+
+
+def test_cli_errors_are_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    for args in (["record", "paper/no-such-scene"], ["record", "--detail", "everything"],
+                 ["record", "--map", "x.map"], ["view", "missing.rrd"]):  # fmt: skip
+        result = cli(args)
+        assert result.exit_code == 2, (args, result.output)
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), (args, result.output)
+    assert os.listdir(tmp_path) == []
+
+
+def test_view_without_display_suggests_web_viewer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    if sys.platform in ("darwin", "win32"):
+        pytest.skip("always has a display")
+    f = tmp_path / "r.rrd"
+    record_run(iter(tiny_run()), RerunRecorder(f, detail="summary"))
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    result = cli(["view", str(f)])
+    assert result.exit_code == 2 and "rerun --web-viewer" in result.output
+
+
+def test_sigint_leaves_no_recording(tmp_path: Path) -> None:
+    """Ctrl-C during `mrd record`: exit 130, the message, no .rrd under the final name, no temp file."""
+    env = {**os.environ, "MRD_TEST_STEP_DELAY": "0.5"}  # documented hook in mrd/cli/record.py
+    cmd = [sys.executable, "-c", "from mrd.cli import main; main()", "record", "paper/demo"]
+    proc = subprocess.Popen(
+        cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while not glob.glob(str(tmp_path / ".*.tmp")):  # the recorder has begun
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, (out, err)
+    assert err.strip() == "interrupted: no recording written"
+    assert os.listdir(tmp_path) == []
