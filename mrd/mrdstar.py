@@ -12,13 +12,17 @@ Each step, robots in priority order (R1 first) run UpdatePath (lines 30-55):
 4. against each lower-priority robot j: CST2 -> AUVT1 of j, else adjacent -> j's cell (lines 51-54);
    replan (line 55).
 
-Two decisions where the paper is silent, on by default and documented in docs/decisions.md (planner
-``mrdstar-paper`` runs with neither):
+Three decisions where the paper is silent, on by default and documented in docs/decisions.md (planner
+``mrdstar-paper`` runs with none of them):
 
 * Parked robots (at their goal, or stopped with no path) have no direction of motion, so the conflict
   types and templates are not applied to them; only the adjacency rule is (their cell is an AUV for a
   neighbour). Applied literally, a parked robot's AUVT3 "front" cells stay blocked for ever and can
   shut a neighbour out of its own goal.
+* Re-check: the pass over the higher-priority robots (lines 33-46) sees the robot's next cell as it is
+  when each pair is checked; AUVs set for a later pair can move it into a conflict with an earlier one.
+  If the next cell changed during a pass, the pass is repeated (at most ``MAX_PASSES`` in all) with the
+  collision rules (CST1-5, adjacency), not the crowding precaution.
 * Crossings: after the checks against the
 higher-priority robots, a robot whose next move would cross a higher-priority robot's diagonal move
 (opposite diagonals of one 2x2 square) makes its next cell an AUV (kind ``crossing``) and replans,
@@ -43,6 +47,9 @@ from mrd.planner_base import GridPlanner, StepReport
 from mrd.robot import ACTIVE, STOPPED, RobotAgent
 from mrd.scenario import Scenario
 
+MAX_PASSES = 4
+"""Passes over the higher-priority robots per UpdatePath with ``recheck`` (the first is Fig. 40's)."""
+
 
 class MRDStarLite(GridPlanner):
     name = "mrdstar"
@@ -54,20 +61,24 @@ class MRDStarLite(GridPlanner):
         capture_fields: bool = False,
         avoid_crossings: bool = True,
         parked_as_obstacles: bool = True,
+        recheck: bool = True,
     ) -> None:
         super().__init__(scenario, capture_fields)
         self.templates = templates
         self.avoid_crossings = avoid_crossings
         self.parked_as_obstacles = parked_as_obstacles
+        self.recheck = recheck
 
     @staticmethod
     def _apply(
         me: RobotAgent, other: RobotAgent, kind: ConflictKind, how: str, cells: tuple[Cell, ...],
-        step: int, higher: int, lower: int, out: list[ConflictEvent],
+        step: int, higher: int, lower: int, out: list[ConflictEvent], always_log: bool = True,
     ) -> None:  # fmt: skip
-        """Set AUVs for ``me`` produced by ``other`` and log the conflict."""
+        """Set AUVs for ``me`` produced by ``other`` and log the conflict (if new, or ``always_log``)."""
+        before = len(me.temp)
         added = me.add_temp(cells, how, other.index)
-        out.append(ConflictEvent(step, kind, higher, lower, me.index, how, added))
+        if always_log or len(me.temp) > before:
+            out.append(ConflictEvent(step, kind, higher, lower, me.index, how, added))
 
     @staticmethod
     def _template_cells(template: AuvTemplate, other: RobotAgent, other_next: Cell) -> tuple[Cell, ...]:
@@ -88,6 +99,41 @@ class MRDStarLite(GridPlanner):
             else:
                 return
 
+    def _against_higher(
+        self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], first_pass: bool
+    ) -> bool:
+        """One pass of lines 33-46 for robot ``me`` (index i); True if its next cell changed during it.
+
+        Later passes (the ``recheck`` extension) skip the crowding rule and log a conflict only when it
+        adds new AUV cells.
+        """
+        t_tpl = self.templates
+        changed = False
+        for j in range(i):
+            other = self.robots[j]
+            me_n, o_n = me.next_cell(), other.next_cell()  # lines 34-35
+            parked = self.parked_as_obstacles and other.status != ACTIVE
+            kind = None if parked else classify(other.pos, o_n, me.pos, me_n)
+            if kind == "crowding" and not first_pass:
+                kind = None  # a precaution, not a collision: re-applying it breaks the CST1 cue (Fig. 33)
+            rule: tuple[str, tuple[Cell, ...]] | None = None
+            if kind == "CST1":  # line 37
+                rule = ("cell", (o_n,))
+            elif kind in ("CST2", "CST3", "CST4"):  # line 39
+                rule = ("AUVT1", self._template_cells(t_tpl.auvt1, other, o_n))
+            elif kind == "CST5":  # line 41
+                rule = ("AUVT2", self._template_cells(t_tpl.auvt2, other, o_n))
+            elif kind == "crowding":  # line 43
+                rule = ("AUVT3", self._template_cells(t_tpl.auvt3, other, o_n))
+            if kind is not None and rule is not None:
+                self._apply(me, other, kind, rule[0], rule[1], step, j, i, out, first_pass)
+            if adjacent(me.pos, other.pos):  # lines 44-45
+                self._apply(me, other, "adjacent", "cell", (other.pos,), step, j, i, out, first_pass)
+            me.dstar.update()  # line 46
+            if me.next_cell() != me_n:
+                changed = True
+        return changed
+
     def decide(self, step: int) -> StepRecord:
         robots = self.robots
         t_tpl = self.templates
@@ -105,25 +151,11 @@ class MRDStarLite(GridPlanner):
                 me.status = STOPPED
                 reports[i] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
                 continue
-            for j in range(i):  # lines 33-46: against higher-priority robots
-                other = robots[j]
-                me_n, o_n = me.next_cell(), other.next_cell()
-                parked = self.parked_as_obstacles and other.status != ACTIVE
-                kind = None if parked else classify(other.pos, o_n, me.pos, me_n)
-                if kind == "CST1":
-                    self._apply(me, other, kind, "cell", (o_n,), step, j, i, conflicts)
-                elif kind in ("CST2", "CST3", "CST4"):
-                    cells = self._template_cells(t_tpl.auvt1, other, o_n)
-                    self._apply(me, other, kind, "AUVT1", cells, step, j, i, conflicts)
-                elif kind == "CST5":
-                    cells = self._template_cells(t_tpl.auvt2, other, o_n)
-                    self._apply(me, other, kind, "AUVT2", cells, step, j, i, conflicts)
-                elif kind == "crowding":
-                    cells = self._template_cells(t_tpl.auvt3, other, o_n)
-                    self._apply(me, other, kind, "AUVT3", cells, step, j, i, conflicts)
-                if adjacent(me.pos, other.pos):  # line 44
-                    self._apply(me, other, "adjacent", "cell", (other.pos,), step, j, i, conflicts)
-                me.dstar.update()  # line 46
+            changed = self._against_higher(me, i, step, conflicts, first_pass=True)  # lines 33-46
+            passes = 1
+            while self.recheck and changed and passes < MAX_PASSES:
+                changed = self._against_higher(me, i, step, conflicts, first_pass=False)
+                passes += 1
             if self.avoid_crossings:
                 self._avoid_crossings(me, i, step, conflicts)
             for j in range(i + 1, len(robots)):  # lines 47-55: against lower-priority robots

@@ -25,7 +25,7 @@ PlannerFactory = Callable[[Scenario, bool], GridPlanner]
 PLANNERS: dict[str, PlannerFactory] = {
     "mrdstar": lambda sc, capture: MRDStarLite(sc, capture_fields=capture),
     "mrdstar-paper": lambda sc, capture: MRDStarLite(
-        sc, capture_fields=capture, avoid_crossings=False, parked_as_obstacles=False
+        sc, capture_fields=capture, avoid_crossings=False, parked_as_obstacles=False, recheck=False
     ),
     "naive": lambda sc, capture: NaivePlanner(sc, capture_fields=capture),
     # Peers from the optional extra `peers` (docs/peers.md): make_planner imports mrd.peers on demand.
