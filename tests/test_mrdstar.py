@@ -4,11 +4,12 @@ built-in paper scenes, all judged by the independent validator and a Dijkstra or
 from __future__ import annotations
 
 from itertools import pairwise
+from pathlib import Path
 
 import pytest
 
 from mrd.moves import DIRECTION_NAMES, direction_of
-from mrd.scenario import list_scenarios, load_scenario
+from mrd.scenario import list_scenarios, load_scenario, movingai_scenario
 from mrd.simulate import run
 from mrd.validate import validate
 from tests.oracle import dijkstra_cost
@@ -118,3 +119,21 @@ def test_paper_variant_without_extensions_differs_only_where_documented() -> Non
     way and no diagonal crossing it gives the same trajectories as `mrdstar`."""
     sc = load_scenario("paper/cst3-n")
     assert run(sc, "mrdstar").trajectories == run(sc, "mrdstar-paper").trajectories
+
+
+BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"
+
+
+@pytest.mark.skipif(not (BENCH / "maps").is_dir(), reason="../shared/benchmarks/movingai not present")
+def test_recheck_closes_the_single_pass_gap_on_movingai() -> None:
+    """random-32-32-10 x30: one pass over the higher-priority robots (Fig. 40 literally) lets AUVs from
+    a later pair push a robot into an earlier robot's next cell; the re-check extension must not."""
+    sc = movingai_scenario(
+        BENCH / "maps" / "random-32-32-10.map", BENCH / "scen" / "random-32-32-10-random-1.scen", 30
+    )
+    literal = run(sc, "mrdstar-paper")
+    ours = run(sc, "mrdstar")
+    assert validate(literal.trajectories, sc.obstacles(), sc.model).collisions() >= 1
+    report = validate(ours.trajectories, sc.obstacles(), sc.model)
+    assert report.collisions() == 0, report.violations
+    assert ours.end.status == "solved"
