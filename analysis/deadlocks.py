@@ -1,0 +1,259 @@
+"""Deadlock detectors over recorded positions: stalls, livelocks, and the paper's revisit definition.
+
+Three different questions, reported separately (kind ``stall``, ``livelock``, ``revisit``), because each
+alone misleads: the paper's definition (section 2.2, "p_j1 = p_j2 = ... = p_jn, n > 1") literally flags
+every wait, a stall detector misses robots that shuffle back and forth, and a cycle detector misses robots
+that simply stand still. Definitions and defaults are in docs/analysis.md; in short:
+
+* **stall**: a robot not at its goal makes ``k`` (default 10) consecutive moves none of which brings it
+  strictly closer to its goal than the best distance it had reached so far. Distance is octile by default
+  (``chebyshev`` or ``geodesic``, the true-map shortest path, on request). One report per episode: the
+  step of the first non-progressing move (the move at step t goes p_t -> p_{t+1}) and its length.
+* **livelock**: the joint configuration of a set of robots repeats with a period P >= 2 (2..``max_period``,
+  default 8): for a robot, p_{s+P} = p_s for every s of a window whose first configuration recurs at least
+  ``min_repeats`` (default 2) times, and the robot actually moves inside it. Robots whose windows overlap
+  in time form one episode, reported once with its first step, the period of the joint configuration (lcm
+  of the members' periods) and the robots.
+* **revisit**: the paper's definition made usable: a robot visits the same vertex at >= ``min_visits``
+  (default 3) separate times (a visit is a maximal run of consecutive steps on the cell, so waiting is one
+  visit). Reported once per (robot, vertex) at the step the last qualifying visit begins.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+from mrd.analysis import names as n
+from mrd.analysis.metrics import _group_starts, _with_goals, distance_field, settings_map, sorted_steps
+
+Distance = Literal["octile", "chebyshev", "geodesic"]
+DEFAULT_K = 10
+DEFAULT_MAX_PERIOD = 8
+DEFAULT_MIN_REPEATS = 2
+DEFAULT_MIN_VISITS = 3
+_EPS = 1e-9
+COLUMNS = [n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.PERIOD, n.DURATION, n.CELL_X, n.CELL_Y, n.VISITS]
+
+
+def _frame(rows: list[dict[str, object]]) -> pd.DataFrame:
+    df = pd.DataFrame(rows, columns=COLUMNS)
+    for c in (n.STEP, n.PERIOD, n.DURATION, n.CELL_X, n.CELL_Y, n.VISITS):
+        df[c] = df[c].astype("Int64")
+    return df
+
+
+def _distances(
+    s: pd.DataFrame,
+    distance: Distance,
+    maps: Mapping[str, npt.NDArray[np.uint8]] | None,
+    runs: pd.DataFrame | None,
+) -> npt.NDArray[np.float64]:
+    ax = np.abs(s[n.GOAL_X].to_numpy(np.int64) - s[n.X].to_numpy(np.int64))
+    ay = np.abs(s[n.GOAL_Y].to_numpy(np.int64) - s[n.Y].to_numpy(np.int64))
+    if distance == "chebyshev":
+        return np.asarray(np.maximum(ax, ay), dtype=np.float64)
+    if distance == "octile":
+        return np.asarray(np.maximum(ax, ay) + (math.sqrt(2.0) - 1.0) * np.minimum(ax, ay), dtype=np.float64)
+    if distance != "geodesic":
+        raise ValueError(f"distance must be octile, chebyshev or geodesic, not {distance!r}")
+    if maps is None:
+        raise ValueError("geodesic distances need the maps")
+    d = np.empty(len(s))
+    per_run = settings_map(runs)
+    for (run, gx, gy), idx in s.groupby([n.RUN, n.GOAL_X, n.GOAL_Y], sort=False).indices.items():
+        settings = per_run.get(str(run))
+        cc, conn = (settings[0], settings[1]) if settings else (False, 8)
+        field = distance_field(maps[str(run)], (int(gx), int(gy)), cc, conn)
+        d[idx] = field[s[n.Y].to_numpy(np.int64)[idx], s[n.X].to_numpy(np.int64)[idx]]
+    return d
+
+
+def stalls(
+    steps: pd.DataFrame,
+    robots: pd.DataFrame,
+    k: int = DEFAULT_K,
+    distance: Distance = "octile",
+    maps: Mapping[str, npt.NDArray[np.uint8]] | None = None,
+    runs: pd.DataFrame | None = None,
+) -> pd.DataFrame:
+    """Stall episodes: >= k consecutive moves from off-goal cells without a new best distance to the goal."""
+    if k < 1:
+        raise ValueError(f"k must be at least 1, got {k}")
+    s = _with_goals(sorted_steps(steps), robots)
+    if s.empty:
+        return _frame([])
+    first = _group_starts(s)
+    last = np.r_[first[1:], True]
+    d = _distances(s, distance, maps, runs)
+    gid = np.cumsum(first) - 1
+    best = pd.Series(d).groupby(gid).cummin().to_numpy()
+    at_goal = (s[n.X].to_numpy() == s[n.GOAL_X].to_numpy()) & (s[n.Y].to_numpy() == s[n.GOAL_Y].to_numpy())
+    nxt = np.r_[d[1:], np.inf]
+    # row i stands for the move at step t_i: p_t -> p_{t+1}; the last row of a robot has no move
+    stuck = ~last & ~at_goal & ~(nxt < best - _EPS)
+    begins = stuck & ~np.r_[False, stuck[:-1]]
+    run_id = np.cumsum(begins) - 1
+    rows: list[dict[str, object]] = []
+    if stuck.any():
+        lengths = np.bincount(run_id[stuck])
+        starts = np.flatnonzero(begins)
+        for b, length in zip(starts, lengths, strict=True):
+            if length >= k:
+                rows.append(
+                    {
+                        n.RUN: s[n.RUN].iat[b],
+                        n.KIND: n.STALL,
+                        n.STEP: int(s[n.STEP].iat[b]),
+                        n.ROBOTS_INVOLVED: (int(s[n.ROBOT].iat[b]),),
+                        n.DURATION: int(length),
+                        n.CELL_X: int(s[n.X].iat[b]),
+                        n.CELL_Y: int(s[n.Y].iat[b]),
+                    }
+                )
+    return _frame(rows)
+
+
+def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(start, end inclusive) of the maximal runs of True."""
+    if not mask.any():
+        return []
+    padded = np.r_[False, mask, False]
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _robot_cycles(xy: npt.NDArray[np.int64], max_period: int, min_repeats: int) -> list[tuple[int, int, int]]:
+    """(period, first step, last step) of the windows in which one robot's positions cycle."""
+    found: list[tuple[int, int, int]] = []
+    covered = np.zeros(len(xy), dtype=bool)
+    for p in range(2, max_period + 1):
+        if len(xy) <= p:
+            break
+        eq = np.all(xy[p:] == xy[:-p], axis=1)
+        for a, b in _runs_of(eq):
+            if b - a + 1 < (min_repeats - 1) * p + 1:
+                continue
+            end = b + p
+            if covered[a : end + 1].any():
+                continue  # already explained by a shorter period (or overlaps such a window)
+            if np.all(xy[a : a + p] == xy[a]):
+                continue  # constant: waiting, not cycling
+            found.append((p, a, end))
+            covered[a : end + 1] = True
+    return found
+
+
+Segment = tuple[int, int, int, int]
+"""(first step, last step, period, robot) of one robot's cycling window."""
+
+
+def _overlapping(segs: list[Segment]) -> list[list[Segment]]:
+    """Group segments sorted by first step into episodes of windows that overlap in time."""
+    episodes: list[list[Segment]] = []
+    end = -1
+    for seg in segs:
+        if not episodes or seg[0] > end:
+            episodes.append([seg])
+            end = seg[1]
+        else:
+            episodes[-1].append(seg)
+            end = max(end, seg[1])
+    return episodes
+
+
+def livelocks(
+    steps: pd.DataFrame, max_period: int = DEFAULT_MAX_PERIOD, min_repeats: int = DEFAULT_MIN_REPEATS
+) -> pd.DataFrame:
+    """Livelock episodes: robots whose positions cycle with period >= 2 during overlapping windows."""
+    if min_repeats < 1 or max_period < 2:
+        raise ValueError("livelock detection needs min_repeats >= 1 and max_period >= 2")
+    s = sorted_steps(steps)
+    rows: list[dict[str, object]] = []
+    if s.empty:
+        return _frame(rows)
+    first = _group_starts(s)
+    bounds = np.r_[np.flatnonzero(first), len(s)]
+    xy = s[[n.X, n.Y]].to_numpy(np.int64)
+    per_run: dict[object, list[Segment]] = {}
+    for a, b in itertools.pairwise(bounds):
+        robot = int(s[n.ROBOT].iat[a])
+        for p, t0, t1 in _robot_cycles(xy[a:b], max_period, min_repeats):
+            per_run.setdefault(s[n.RUN].iat[a], []).append((t0, t1, p, robot))
+    for run, segs in per_run.items():
+        for ep in _overlapping(sorted(segs)):
+            t0 = min(e[0] for e in ep)
+            rows.append(
+                {
+                    n.RUN: run,
+                    n.KIND: n.LIVELOCK,
+                    n.STEP: t0,
+                    n.ROBOTS_INVOLVED: tuple(sorted({e[3] for e in ep})),
+                    n.PERIOD: math.lcm(*(e[2] for e in ep)),
+                    n.DURATION: max(e[1] for e in ep) - t0,
+                }
+            )
+    return _frame(rows)
+
+
+def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.DataFrame:
+    """The paper's deadlock: a robot on the same vertex at >= min_visits separate (non-consecutive) times."""
+    if min_visits < 2:
+        raise ValueError(f"min_visits must be at least 2, got {min_visits}")
+    s = sorted_steps(steps)
+    if s.empty:
+        return _frame([])
+    first = _group_starts(s)
+    x, y = s[n.X].to_numpy(), s[n.Y].to_numpy()
+    arrives = first.copy()
+    arrives[1:] |= (x[1:] != x[:-1]) | (y[1:] != y[:-1])
+    v = s.loc[arrives, [n.RUN, n.ROBOT, n.STEP, n.X, n.Y]].copy()
+    keys = [n.RUN, n.ROBOT, n.X, n.Y]
+    v["_nth"] = v.groupby(keys, sort=False).cumcount()
+    v["_total"] = v.groupby(keys, sort=False)[n.STEP].transform("size")
+    hit = v[v["_nth"] == min_visits - 1]
+    rows = [
+        {
+            n.RUN: r[n.RUN],
+            n.KIND: n.REVISIT,
+            n.STEP: int(r[n.STEP]),
+            n.ROBOTS_INVOLVED: (int(r[n.ROBOT]),),
+            n.CELL_X: int(r[n.X]),
+            n.CELL_Y: int(r[n.Y]),
+            n.VISITS: int(r["_total"]),
+        }
+        for r in hit.to_dict("records")
+    ]
+    return _frame(rows)
+
+
+def detect(
+    steps: pd.DataFrame,
+    robots: pd.DataFrame,
+    *,
+    k: int = DEFAULT_K,
+    distance: Distance = "octile",
+    max_period: int = DEFAULT_MAX_PERIOD,
+    min_repeats: int = DEFAULT_MIN_REPEATS,
+    min_visits: int = DEFAULT_MIN_VISITS,
+    maps: Mapping[str, npt.NDArray[np.uint8]] | None = None,
+    runs: pd.DataFrame | None = None,
+) -> pd.DataFrame:
+    """All three detectors, one table sorted by run, step, kind."""
+    parts = [
+        stalls(steps, robots, k=k, distance=distance, maps=maps, runs=runs),
+        livelocks(steps, max_period=max_period, min_repeats=min_repeats),
+        revisits(steps, min_visits=min_visits),
+    ]
+    parts = [p for p in parts if not p.empty]
+    if not parts:
+        return _frame([])
+    out = pd.concat(parts, ignore_index=True)
+    order = {kind: i for i, kind in enumerate(n.DEADLOCK_KINDS)}
+    out["_k"] = out[n.KIND].map(order)
+    return out.sort_values([n.RUN, n.STEP, "_k"], kind="stable").drop(columns="_k").reset_index(drop=True)

@@ -1,0 +1,222 @@
+"""Column names of every analysis table and metric, defined once.
+
+Code refers to these constants (never to string literals) and ``docs/analysis.md`` embeds the table that
+``metrics_markdown()`` renders from ``METRICS``; a test keeps the two in sync, so a renamed or redefined
+metric cannot drift away from its documentation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mrd.events import CONFLICT_KINDS
+from mrd.validate import VIOLATION_KINDS
+
+# ---- keys shared by the loaded tables -----------------------------------------------------------------
+RUN = "run"
+"""Run key: the file's stem, or its path when two loaded files share a stem."""
+FILE = "file"
+STEP = "step"
+ROBOT = "robot"
+"""Robot index in priority order (0 = highest priority = R1 in the paper)."""
+ROBOT_ID = "robot_id"
+X = "x"
+Y = "y"
+ACTION = "action"
+START_X, START_Y, GOAL_X, GOAL_Y = "start_x", "start_y", "goal_x", "goal_y"
+
+# runs table
+SCENARIO = "scenario"
+FAMILY = "family"
+PLANNER = "planner"
+SEED = "seed"
+WIDTH = "width"
+HEIGHT = "height"
+ROBOTS = "robots"
+VERSION = "version"
+SCHEMA_VERSION = "schema_version"
+COST = "cost"
+CORNER_CUTTING = "corner_cutting"
+CONNECTIVITY = "connectivity"
+SENSING_RADIUS = "sensing_radius"
+MAX_STEPS = "max_steps"
+STATUS = "status"
+DESCRIPTION = "description"
+
+# conflicts table
+HIGHER = "higher"
+LOWER = "lower"
+TYPE = "type"
+TEMPLATE = "template"
+TARGET = "target"
+
+# planner table
+KM, K1, K2, TOP_K1, TOP_K2 = "km", "k1", "k2", "top_k1", "top_k2"
+QUEUE_SIZE = "queue_size"
+EXPANSIONS = "expansions"
+G, RHS = "g", "rhs"
+REPLAN_US = "replan_us"
+
+# deadlocks table
+KIND = "kind"
+PERIOD = "period"
+DURATION = "duration"
+CELL_X, CELL_Y = "cell_x", "cell_y"
+VISITS = "visits"
+STALL, LIVELOCK, REVISIT = "stall", "livelock", "revisit"
+DEADLOCK_KINDS: tuple[str, ...] = (STALL, LIVELOCK, REVISIT)
+
+# collisions table (one row per validator violation)
+ROBOTS_INVOLVED = "robots_involved"
+CELLS = "cells"
+
+# ---- per-robot metrics ---------------------------------------------------------------------------------
+REACHED = "reached"
+ARRIVAL_STEP = "arrival_step"
+MOVES = "moves"
+WAITS = "waits"
+LENGTH = "length"
+STRAIGHT_LINE = "straight_line"
+DEVIATION = "deviation"
+SOLO_LENGTH = "solo_length"
+DEVIATION_VS_SOLO = "deviation_vs_solo"
+REPLANS = "replans"
+CONFLICTS = "conflicts"
+
+
+def conflict_col(kind: str) -> str:
+    """``conflicts_CST1`` ...: conflicts of one type (per robot: involving it; per run: all)."""
+    return f"conflicts_{kind}"
+
+
+CONFLICT_COLS: tuple[str, ...] = tuple(conflict_col(k) for k in CONFLICT_KINDS)
+
+# ---- per-run metrics -----------------------------------------------------------------------------------
+SUCCESS = "success"
+MAKESPAN = "makespan"
+SUM_OF_COSTS = "sum_of_costs"
+SUM_OF_LENGTHS = "sum_of_lengths"
+STEPS_TAKEN = "steps"
+COLLISIONS = "collisions"
+
+
+def collision_col(kind: str) -> str:
+    """``collisions_vertex`` ...: validator violations of one kind in a run."""
+    return f"collisions_{kind}"
+
+
+COLLISION_COLS: tuple[str, ...] = tuple(collision_col(k) for k in VIOLATION_KINDS)
+STALLS, LIVELOCKS, REVISITS = "stalls", "livelocks", "revisits"
+
+# ---- across runs ---------------------------------------------------------------------------------------
+RUNS = "runs"
+SUCCESSES = "successes"
+SUCCESS_RATE = "success_rate"
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str
+    level: str
+    """``robot`` (one row per run and robot), ``run`` or ``across`` (groups of runs)."""
+    unit: str
+    definition: str
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric(REACHED, "robot", "bool", "The robot's last recorded cell p_T is its goal."),
+    Metric(
+        ARRIVAL_STEP,
+        "robot",
+        "steps",
+        "First step t with p_t = goal and p_s = goal for every s >= t (it arrived for good); "
+        "empty when not reached. 0 if it starts on its goal.",
+    ),
+    Metric(MOVES, "robot", "count", "Steps t < T with p_{t+1} != p_t."),
+    Metric(
+        WAITS,
+        "robot",
+        "count",
+        "Steps t before the arrival step (before T if not reached) with p_{t+1} = p_t, whatever the "
+        "planner called them (wait or stopped); staying on the goal after arrival is not a wait.",
+    ),
+    Metric(
+        LENGTH,
+        "robot",
+        "cells",
+        "Euclidean trajectory length: sum of |p_{t+1} - p_t| (1 straight, sqrt(2) diagonal).",
+    ),
+    Metric(STRAIGHT_LINE, "robot", "cells", "Euclidean distance from start p_0 to goal."),
+    Metric(
+        DEVIATION, "robot", "cells", "length - straight_line (the paper's Table 4); empty when not reached."
+    ),
+    Metric(
+        SOLO_LENGTH,
+        "robot",
+        "cells",
+        "Optimal single-robot path length from start to goal on the true map (known and hidden "
+        "obstacles), octile costs (1 / sqrt(2)), the run's connectivity, corner cutting only if the run "
+        "allows it; inf if no path.",
+    ),
+    Metric(
+        DEVIATION_VS_SOLO,
+        "robot",
+        "cells",
+        "length - solo_length: the price of sharing the map; empty when not reached.",
+    ),
+    Metric(REPLANS, "robot", "count", "Steps at which the robot's D* Lite expanded at least one vertex."),
+    Metric(EXPANSIONS, "robot", "count", "Vertices expanded by the robot's searches over the run."),
+    Metric(REPLAN_US, "robot", "us", "Total UpdatePath wall time (not deterministic; never compared)."),
+    Metric(
+        CONFLICTS,
+        "robot, run",
+        "count",
+        "Conflict events the planner recorded (any type): per robot those in which it is the higher or "
+        "the lower robot, per run all of them; conflicts_<type> (CST1..CST5, crowding, adjacent) per type.",
+    ),
+    Metric(ROBOTS, "run", "count", "Robots in the run."),
+    Metric(STEPS_TAKEN, "run", "steps", "T: the number of recorded steps (trajectories hold T + 1 cells)."),
+    Metric(SUCCESS, "run", "bool", "Every robot reached its goal."),
+    Metric(MAKESPAN, "run", "steps", "max arrival_step over robots; empty unless success."),
+    Metric(
+        SUM_OF_COSTS,
+        "run",
+        "steps",
+        "Sum of arrival_step over robots (time-based sum of costs: waits before arrival count, "
+        "staying at the goal afterwards does not); empty unless success.",
+    ),
+    Metric(SUM_OF_LENGTHS, "run", "cells", "Sum of length over robots (whether or not they arrived)."),
+    Metric(
+        COLLISIONS,
+        "run",
+        "count",
+        "vertex + swap + diagonal_crossing violations found by mrd.validate.validate on the recorded "
+        "positions; collisions_<kind> for each validator kind (vertex, swap, diagonal_crossing, "
+        "obstacle, corner_cutting, jump, out_of_bounds).",
+    ),
+    Metric(STALLS, "run", "count", "Stall episodes (mrd.analysis.deadlocks.stalls)."),
+    Metric(LIVELOCKS, "run", "count", "Livelock episodes (mrd.analysis.deadlocks.livelocks)."),
+    Metric(
+        REVISITS,
+        "run",
+        "count",
+        "(robot, vertex) pairs meeting the paper's deadlock definition (mrd.analysis.deadlocks.revisits).",
+    ),
+    Metric(
+        FAMILY,
+        "across",
+        "name",
+        "The scenario name up to (not including) its last '-' or '/'; the whole name if it has neither "
+        "(paper/cst2-c -> paper/cst2, maze-32-3 -> maze-32, paper/fig51 -> paper).",
+    ),
+    Metric(SUCCESS_RATE, "across", "fraction", "successes / runs per planner and number of robots."),
+    Metric(RUNS, "across", "count", "Runs in the group."),
+)
+
+
+def metrics_markdown() -> str:
+    """The metric table embedded in docs/analysis.md (between the ``metrics-table`` markers)."""
+    lines = ["| name | level | unit | definition |", "|---|---|---|---|"]
+    for m in METRICS:
+        lines.append(f"| `{m.name}` | {m.level} | {m.unit} | {m.definition} |")
+    return "\n".join(lines)

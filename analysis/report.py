@@ -1,0 +1,445 @@
+"""Whole analyses of stored runs, and their tables for printing, JSON and side-by-side comparison.
+
+``analyze`` turns loaded tables into metric tables; ``analyze_files`` does load + analyze in worker
+processes (a batch of files each), because decoding .rrd files dominates and parallelises perfectly.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from mrd.analysis import deadlocks as dl
+from mrd.analysis import metrics as m
+from mrd.analysis import names as n
+from mrd.analysis.load import Loaded, RecordingError, _load_batch, _Raw, combine, run_keys
+
+from mrd.events import CONFLICT_KINDS
+from mrd.validate import VIOLATION_KINDS
+
+
+@dataclass(frozen=True)
+class Options:
+    """Detector settings (docs/analysis.md)."""
+
+    k: int = dl.DEFAULT_K
+    distance: dl.Distance = "octile"
+    max_period: int = dl.DEFAULT_MAX_PERIOD
+    min_repeats: int = dl.DEFAULT_MIN_REPEATS
+    min_visits: int = dl.DEFAULT_MIN_VISITS
+
+
+@dataclass
+class Analysis:
+    loaded: Loaded
+    robot_table: pd.DataFrame
+    run_table: pd.DataFrame
+    deadlocks: pd.DataFrame
+    violations: pd.DataFrame
+    options: Options = field(default_factory=Options)
+
+    @property
+    def skipped(self) -> list[RecordingError]:
+        return self.loaded.skipped
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """Every table by name (what ``mrd analyze --out`` writes)."""
+        lo = self.loaded
+        viol = self.violations.copy()
+        viol[n.ROBOTS_INVOLVED] = viol[n.ROBOTS_INVOLVED].map(list)
+        viol[n.CELLS] = viol[n.CELLS].map(lambda cs: [list(c) for c in cs])
+        dead = self.deadlocks.copy()
+        dead[n.ROBOTS_INVOLVED] = dead[n.ROBOTS_INVOLVED].map(list)
+        out = {
+            "runs": lo.runs,
+            "robots": lo.robots,
+            "steps": lo.steps,
+            "conflicts": lo.conflicts,
+            "planner": lo.planner,
+            "robot_metrics": self.robot_table,
+            "run_metrics": self.run_table,
+            "deadlocks": dead,
+            "collisions": viol,
+        }
+        if not self.run_table.empty:
+            out["success_vs_robots"] = m.success_vs_robots(self.run_table)
+            out["conflicts_by_family"] = m.conflict_counts(lo.conflicts, lo.runs)
+            out["deviation_distribution"] = m.deviation_distribution(self.robot_table, lo.runs)
+        return out
+
+
+def analyze(loaded: Loaded, options: Options | None = None) -> Analysis:
+    """All metrics of all loaded runs."""
+    o = options or Options()
+    lo = loaded
+    if lo.runs.empty:
+        empty = pd.DataFrame(columns=[n.RUN])
+        return Analysis(
+            lo,
+            empty,
+            empty.copy(),
+            dl._frame([]),
+            pd.DataFrame(columns=[n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.CELLS]),
+            o,
+        )
+    robot_table = m.robot_metrics(
+        lo.steps, lo.robots, runs=lo.runs, maps=lo.maps, planner=lo.planner, conflicts=lo.conflicts
+    )
+    dead = dl.detect(
+        lo.steps,
+        lo.robots,
+        k=o.k,
+        distance=o.distance,
+        max_period=o.max_period,
+        min_repeats=o.min_repeats,
+        min_visits=o.min_visits,
+        maps=lo.maps,
+        runs=lo.runs,
+    )
+    viol = m.violations(lo.steps, lo.maps, lo.runs)
+    run_table = m.run_metrics(
+        robot_table, lo.steps, runs=lo.runs, conflicts=lo.conflicts, deadlocks=dead, viol=viol
+    )
+    extra = [c for c in (n.STATUS,) if c in lo.runs.columns]
+    if extra:
+        run_table = run_table.merge(lo.runs[[n.RUN, *extra]], on=n.RUN, how="left")
+    return Analysis(lo, robot_table, run_table, dead, viol, o)
+
+
+def _analyze_batch(args: tuple[list[tuple[str, str]], Options]) -> Analysis:
+    batch, options = args
+    return analyze(combine(_load_batch(batch)), options)
+
+
+def concat(parts: Sequence[Analysis], options: Options | None = None) -> Analysis:
+    """Join analyses of disjoint sets of runs."""
+    parts = list(parts)
+    if len(parts) == 1:
+        return parts[0]
+
+    def cat(frames: Iterable[pd.DataFrame]) -> pd.DataFrame:
+        fs = [f for f in frames if not f.empty]
+        return pd.concat(fs, ignore_index=True) if fs else next(iter(frames), pd.DataFrame())
+
+    lo = Loaded(
+        runs=cat([p.loaded.runs for p in parts]),
+        robots=cat([p.loaded.robots for p in parts]),
+        steps=cat([p.loaded.steps for p in parts]),
+        conflicts=cat([p.loaded.conflicts for p in parts]),
+        planner=cat([p.loaded.planner for p in parts]),
+        maps={k: v for p in parts for k, v in p.loaded.maps.items()},
+        sensed={k: v for p in parts for k, v in p.loaded.sensed.items()},
+        skipped=[e for p in parts for e in p.loaded.skipped],
+    )
+    return Analysis(
+        lo,
+        cat([p.robot_table for p in parts]),
+        cat([p.run_table for p in parts]),
+        cat([p.deadlocks for p in parts]),
+        cat([p.violations for p in parts]),
+        options or parts[0].options,
+    )
+
+
+def analyze_files(
+    files: Sequence[str | os.PathLike[str]],
+    options: Options | None = None,
+    workers: int | None = None,
+    batch_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Analysis:
+    """Load and analyse files; unreadable ones end up in ``skipped``.
+
+    From 100 files on (or with ``workers`` > 1) batches go to worker processes that load *and* analyse,
+    so only small result tables travel back. Batches are large (default: 4 per worker, at least 50 files)
+    because every analysis pass has a fixed pandas cost of some tens of milliseconds.
+    """
+    o = options or Options()
+    paths = [Path(f) for f in files]
+    jobs = list(zip(map(str, paths), run_keys(paths), strict=True))
+    if workers is None:
+        workers = min(os.cpu_count() or 1, 8) if len(jobs) >= 100 else 1
+    if workers <= 1:
+        items: list[_Raw | RecordingError] = []
+        for job in jobs:
+            items.extend(_load_batch([job]))
+            if progress:
+                progress(1)
+        return analyze(combine(items), o)
+    size = batch_size or max(50, math.ceil(len(jobs) / (workers * 4)))
+    batches = [jobs[i : i + size] for i in range(0, len(jobs), size)]
+    parts: list[Analysis] = []
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        for b, res in zip(batches, pool.map(_analyze_batch, [(b, o) for b in batches]), strict=True):
+            parts.append(res)
+            if progress:
+                progress(len(b))
+    return concat(parts, o) if parts else analyze(combine([]), o)
+
+
+# ---- output --------------------------------------------------------------------------------------------
+def _plain(v: Any) -> Any:
+    """JSON-safe scalar: NA/NaN -> None, numpy -> Python, inf kept as a string."""
+    if v is None or v is pd.NA:
+        return None
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer, int)):
+        return int(v)
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        if math.isnan(f):
+            return None
+        return f if math.isfinite(f) else ("inf" if f > 0 else "-inf")
+    if isinstance(v, tuple | list):
+        return [_plain(x) for x in v]
+    return v
+
+
+def to_json(a: Analysis) -> dict[str, Any]:
+    """One object: ``runs`` (a summary per run, with robots and deadlocks) and ``skipped`` files."""
+    runs_out: list[dict[str, Any]] = []
+    info = a.loaded.runs.set_index(n.RUN) if not a.loaded.runs.empty else pd.DataFrame()
+    robots_by_run = (
+        {k: g for k, g in a.robot_table.groupby(n.RUN, sort=False)} if not a.robot_table.empty else {}
+    )
+    dead_by_run = {k: g for k, g in a.deadlocks.groupby(n.RUN, sort=False)} if not a.deadlocks.empty else {}
+    for row in a.run_table.to_dict("records"):
+        run = row[n.RUN]
+        ids = a.loaded.robots[a.loaded.robots[n.RUN] == run].set_index(n.ROBOT)[n.ROBOT_ID].to_dict()
+        r_info = info.loc[run] if run in info.index else {}
+        robots = []
+        for rr in robots_by_run.get(run, pd.DataFrame()).to_dict("records"):
+            robots.append(
+                {
+                    "id": ids.get(rr[n.ROBOT], str(rr[n.ROBOT])),
+                    "index": _plain(rr[n.ROBOT]),
+                    **{
+                        c: _plain(rr[c])
+                        for c in (
+                            n.REACHED,
+                            n.ARRIVAL_STEP,
+                            n.MOVES,
+                            n.WAITS,
+                            n.LENGTH,
+                            n.DEVIATION,
+                            n.SOLO_LENGTH,
+                            n.DEVIATION_VS_SOLO,
+                            n.REPLANS,
+                            n.CONFLICTS,
+                        )
+                    },
+                }
+            )
+        deadlocks = []
+        for d in dead_by_run.get(run, pd.DataFrame()).to_dict("records"):
+            item: dict[str, Any] = {
+                n.KIND: d[n.KIND],
+                n.STEP: _plain(d[n.STEP]),
+                "robots": [ids.get(i, str(i)) for i in d[n.ROBOTS_INVOLVED]],
+            }
+            for c in (n.PERIOD, n.DURATION, n.VISITS):
+                if _plain(d[c]) is not None:
+                    item[c] = _plain(d[c])
+            if _plain(d[n.CELL_X]) is not None:
+                item["cell"] = [_plain(d[n.CELL_X]), _plain(d[n.CELL_Y])]
+            deadlocks.append(item)
+        runs_out.append(
+            {
+                n.FILE: _plain(r_info.get(n.FILE)) if len(r_info) else None,
+                n.RUN: run,
+                **{
+                    c: _plain(row.get(c))
+                    for c in (
+                        n.SCENARIO,
+                        n.FAMILY,
+                        n.PLANNER,
+                        n.SEED,
+                        n.STATUS,
+                        n.STEPS_TAKEN,
+                        n.SUCCESS,
+                        n.MAKESPAN,
+                        n.SUM_OF_COSTS,
+                        n.SUM_OF_LENGTHS,
+                    )
+                },
+                "n_robots": _plain(row.get(n.ROBOTS)),
+                n.COLLISIONS: {k: _plain(row.get(n.collision_col(k), 0)) for k in VIOLATION_KINDS},
+                "collisions_total": _plain(row.get(n.COLLISIONS, 0)),
+                n.CONFLICTS: {k: _plain(row.get(n.conflict_col(k), 0)) for k in CONFLICT_KINDS},
+                "deadlocks": deadlocks,
+                "robots": robots,
+            }
+        )
+    o = a.options
+    return {
+        "runs": runs_out,
+        "skipped": [{"file": e.file, "error": e.reason} for e in a.skipped],
+        "options": {
+            "stall_k": o.k,
+            "stall_distance": o.distance,
+            "livelock_max_period": o.max_period,
+            "livelock_min_repeats": o.min_repeats,
+            "revisit_min_visits": o.min_visits,
+        },
+    }
+
+
+RUN_SUMMARY_COLS = [
+    n.RUN,
+    n.SCENARIO,
+    n.PLANNER,
+    n.ROBOTS,
+    n.STATUS,
+    n.STEPS_TAKEN,
+    n.MAKESPAN,
+    n.SUM_OF_COSTS,
+    n.SUM_OF_LENGTHS,
+    n.COLLISIONS,
+    n.CONFLICTS,
+    n.STALLS,
+    n.LIVELOCKS,
+    n.REVISITS,
+]
+ROBOT_SUMMARY_COLS = [
+    n.ROBOT_ID,
+    n.REACHED,
+    n.ARRIVAL_STEP,
+    n.MOVES,
+    n.WAITS,
+    n.LENGTH,
+    n.DEVIATION,
+    n.DEVIATION_VS_SOLO,
+    n.REPLANS,
+    n.CONFLICTS,
+]
+
+
+def _fmt(df: pd.DataFrame) -> str:
+    if df.empty:
+        return "(none)"
+    out = df.copy()
+    for c in out.columns:  # nullable integers print <NA>; show "-" like missing floats
+        if isinstance(out[c].dtype, pd.Int64Dtype):
+            out[c] = out[c].map(lambda v: "-" if v is pd.NA else str(v))
+    return str(out.to_string(index=False, float_format=lambda v: f"{v:.3f}", na_rep="-"))
+
+
+def text_report(a: Analysis, per_robot_limit: int = 5) -> str:
+    """Human-readable tables: one line per run; robots, collisions and deadlocks for a few runs."""
+    parts = []
+    rt = a.run_table
+    if rt.empty:
+        return "no runs"
+    parts.append(_fmt(rt[[c for c in RUN_SUMMARY_COLS if c in rt.columns]]))
+    if len(rt) <= per_robot_limit:
+        for run in rt[n.RUN]:
+            r = a.robot_table[a.robot_table[n.RUN] == run]
+            parts.append(f"\n{run}: robots\n" + _fmt(r[[c for c in ROBOT_SUMMARY_COLS if c in r.columns]]))
+            v = a.violations[a.violations[n.RUN] == run]
+            if not v.empty:
+                parts.append(f"{run}: validator violations\n" + _fmt(v.drop(columns=[n.RUN])))
+            d = a.deadlocks[a.deadlocks[n.RUN] == run]
+            if not d.empty:
+                parts.append(f"{run}: deadlocks\n" + _fmt(d.drop(columns=[n.RUN]).dropna(axis=1, how="all")))
+    else:
+        parts.append("\nsuccess rate vs robots\n" + _fmt(m.success_vs_robots(rt)))
+        cc = m.conflict_counts(a.loaded.conflicts, a.loaded.runs)
+        parts.append("\nconflicts by planner and family\n" + _fmt(cc))
+    return "\n".join(parts)
+
+
+# ---- comparison (the paper's Tables 3 and 4) -----------------------------------------------------------
+def _labels(a: Analysis, b: Analysis, names: tuple[str, str]) -> tuple[str, str]:
+    pa_, pb = (sorted(x.run_table[n.PLANNER].astype(str).unique()) for x in (a, b))
+    la = pa_[0] if len(pa_) == 1 else names[0]
+    lb = pb[0] if len(pb) == 1 else names[1]
+    if la == lb:
+        la, lb = names
+    if la == lb:
+        la, lb = f"{la} (A)", f"{lb} (B)"
+    return la, lb
+
+
+def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> dict[str, pd.DataFrame]:
+    """Two sets of runs side by side on the scenarios (and seeds) both contain.
+
+    ``length`` and ``deviation``: one row per scenario and robot id, one column per side (Tables 3 and 4
+    of the paper); ``runs``: success, makespan, collisions and deadlocks per scenario and side. Scenarios
+    present on one side only are listed in ``unmatched``.
+    """
+    la, lb = _labels(a, b, names)
+    key = [n.SCENARIO, n.SEED]
+
+    def robots(x: Analysis) -> pd.DataFrame:
+        r = x.robot_table.merge(x.run_table[[n.RUN, *key]], on=n.RUN)
+        return r.drop_duplicates([*key, n.ROBOT_ID])
+
+    ra, rb = robots(a), robots(b)
+    both = ra.merge(rb, on=[*key, n.ROBOT_ID], suffixes=("_a", "_b"))
+    tables: dict[str, pd.DataFrame] = {}
+    for metric in (n.LENGTH, n.DEVIATION):
+        t = both[[*key, n.ROBOT_ID, f"{metric}_a", f"{metric}_b"]].rename(
+            columns={f"{metric}_a": la, f"{metric}_b": lb, n.ROBOT_ID: "robot"}
+        )
+        t["difference"] = t[lb] - t[la]
+        tables[metric] = t.sort_values([*key, "robot"]).reset_index(drop=True)
+    cols = [
+        n.SUCCESS,
+        n.MAKESPAN,
+        n.SUM_OF_COSTS,
+        n.SUM_OF_LENGTHS,
+        n.COLLISIONS,
+        n.STALLS,
+        n.LIVELOCKS,
+        n.REVISITS,
+    ]
+    ta = a.run_table.drop_duplicates(key)[[*key, *cols]]
+    tb = b.run_table.drop_duplicates(key)[[*key, *cols]]
+    common = ta[key].merge(tb[key], on=key)
+    sides = [t.merge(common, on=key).assign(planner=label) for t, label in ((ta, la), (tb, lb))]
+    runs = pd.concat([sd.assign(_side=i) for i, sd in enumerate(sides)], ignore_index=True)
+    runs = runs.sort_values([*key, "_side"], kind="stable")[[*key, "planner", *cols]]
+    tables["runs"] = runs.reset_index(drop=True)
+    summary = []
+    for label, side, rob in ((la, sides[0], ra), (lb, sides[1], rb)):
+        rob = rob.merge(common, on=key)
+        summary.append(
+            {
+                "planner": label,
+                n.RUNS: len(side),
+                n.SUCCESS_RATE: side[n.SUCCESS].mean(),
+                "mean " + n.LENGTH: rob[n.LENGTH].mean(),
+                "mean " + n.DEVIATION: rob[n.DEVIATION].mean(),
+                n.COLLISIONS: int(side[n.COLLISIONS].sum()),
+                "deadlocks": int(side[[n.STALLS, n.LIVELOCKS, n.REVISITS]].to_numpy().sum()),
+            }
+        )
+    tables["summary"] = pd.DataFrame(summary)
+    ka = set(map(tuple, ta[key].to_numpy().tolist()))
+    kb = set(map(tuple, tb[key].to_numpy().tolist()))
+    un = [(s, sd, la) for s, sd in sorted(ka - kb)] + [(s, sd, lb) for s, sd in sorted(kb - ka)]
+    tables["unmatched"] = pd.DataFrame(un, columns=[n.SCENARIO, n.SEED, "only in"])
+    return tables
+
+
+def compare_text(tables: dict[str, pd.DataFrame]) -> str:
+    parts = [
+        "Trajectory length per robot (cf. the paper's Table 3)\n" + _fmt(tables[n.LENGTH]),
+        "\nDeviation = length - straight-line distance start->goal (cf. Table 4)\n"
+        + _fmt(tables[n.DEVIATION]),
+        "\nSuccess, collisions (validator) and deadlocks per scenario\n" + _fmt(tables["runs"]),
+        "\nSummary over the common scenarios\n" + _fmt(tables["summary"]),
+    ]
+    if not tables["unmatched"].empty:
+        parts.append("\nScenarios on one side only\n" + _fmt(tables["unmatched"]))
+    return "\n".join(parts)

@@ -1,0 +1,283 @@
+"""``mrd analyze``, ``mrd compare`` and ``mrd plot``: metrics and figures from stored ``.rrd`` runs.
+
+Exit status: 0 on success; 2 for a user error (``error: ...`` on stderr, no traceback), including any
+file named explicitly on the command line that is not a readable mrd recording. Unreadable files found
+inside a directory are reported as ``warning: skipped ...`` on stderr and the rest is analysed (exit 0),
+unless nothing readable is left (exit 2).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from enum import StrEnum
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, cast
+
+import typer
+
+from mrd.cli import app, fail
+from mrd.errors import MrdError
+
+if TYPE_CHECKING:  # imported lazily at run time: `mrd --help` should not load pandas and rerun
+    import pandas as pd
+
+    from mrd.analysis.deadlocks import Distance
+    from mrd.analysis.report import Analysis, Options
+
+
+class Format(StrEnum):
+    table = "table"
+    csv = "csv"
+    parquet = "parquet"
+    json = "json"
+
+
+def _parse_size(size: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in size.lower().split("x"))
+    except ValueError:
+        raise fail(f"--size must look like 800x600, not {size!r}") from None
+    if w < 50 or h < 50 or w > 10_000 or h > 10_000:
+        raise fail(f"--size must be between 50x50 and 10000x10000 pixels, not {size!r}")
+    return w, h
+
+
+def _files(paths: list[Path]) -> tuple[list[Path], set[Path]]:
+    """(all .rrd files to read, the ones named explicitly); user errors for missing paths or no files."""
+    from mrd.analysis.load import find_recordings
+
+    for p in paths:
+        if not p.exists():
+            raise fail(f"{p}: no such file or directory")
+    explicit, found = find_recordings(paths)
+    files = [*explicit, *found]
+    if not files:
+        raise fail(f"no .rrd files in {', '.join(map(str, paths))}")
+    return files, set(explicit)
+
+
+def _run_analysis(paths: list[Path], options: Options | None = None, workers: int | None = None) -> Analysis:
+    """Analyse files with a progress bar on a terminal; explicit bad files are fatal, others are warnings."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from mrd.analysis.report import analyze_files
+
+    files, explicit = _files(paths)
+    console = Console(stderr=True)
+    show = console.is_terminal and len(files) >= 20
+    with Progress(
+        TextColumn("analysing"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+        disable=not show,
+    ) as bar:
+        task = bar.add_task("analyse", total=len(files))
+        try:
+            analysis = analyze_files(
+                files,
+                options,
+                workers=workers,
+                progress=lambda k: bar.advance(task, k),
+            )
+        except MrdError as exc:
+            raise fail(str(exc)) from None
+    bad_explicit = [e for e in analysis.skipped if Path(e.file) in explicit]
+    if bad_explicit:
+        more = f" (and {len(bad_explicit) - 1} more)" if len(bad_explicit) > 1 else ""
+        raise fail(f"{bad_explicit[0]}{more}")
+    for e in analysis.skipped:
+        typer.echo(f"warning: skipped {e}", err=True)
+    if analysis.run_table.empty:
+        raise fail("no readable mrd recordings")
+    return analysis
+
+
+def _write_tables(tables: dict[str, pd.DataFrame], out: Path, fmt: Format) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, df in tables.items():
+        path = out / f"{name}.{'csv' if fmt == Format.csv else 'parquet'}"
+        if fmt == Format.csv:
+            df.to_csv(path, index=False)
+        else:
+            flat = df.copy()
+            for (
+                c
+            ) in flat.columns:  # Parquet needs one type per column: object columns of mixed content -> str
+                if flat[c].dtype == object and not flat[c].map(lambda v: isinstance(v, list)).all():
+                    flat[c] = flat[c].map(lambda v: v if v is None else str(v))
+            flat.to_parquet(path, index=False)
+        written.append(path)
+    return written
+
+
+@app.command("analyze")
+def analyze_command(
+    paths: Annotated[
+        list[Path], typer.Argument(metavar="RUN.rrd|DIR...", help="Recordings, or folders of them.")
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Write every table into this folder (Parquet; CSV with --format csv)."),
+    ] = None,
+    fmt: Annotated[
+        Format,
+        typer.Option(
+            "--format",
+            help="What to print: table, csv (run metrics), json (one object with a runs "
+            "list) or parquet (needs --out).",
+        ),
+    ] = Format.table,
+    stall_k: Annotated[
+        int, typer.Option("--stall-k", min=1, help="Moves without progress that make a stall.")
+    ] = 10,
+    stall_distance: Annotated[
+        str,
+        typer.Option(
+            "--stall-distance", help="Distance to the goal for stalls: octile, chebyshev, geodesic."
+        ),
+    ] = "octile",
+    max_period: Annotated[
+        int, typer.Option("--max-period", min=2, help="Longest livelock cycle looked for.")
+    ] = 8,
+    min_visits: Annotated[
+        int,
+        typer.Option("--min-visits", min=2, help="Separate visits of one cell that make a revisit deadlock."),
+    ] = 3,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Worker processes (default: auto).")
+    ] = None,
+) -> None:
+    """Metrics of recorded runs: success, makespan, lengths, deviations, collisions, deadlocks."""
+    from mrd.analysis.report import Options, text_report, to_json
+
+    if stall_distance not in ("octile", "chebyshev", "geodesic"):
+        raise fail(f"--stall-distance must be octile, chebyshev or geodesic, not {stall_distance!r}")
+    if fmt == Format.parquet and out is None:
+        raise fail("--format parquet needs --out DIR")
+    options = Options(
+        k=stall_k, distance=cast("Distance", stall_distance), max_period=max_period, min_visits=min_visits
+    )
+    analysis = _run_analysis(paths, options, workers)
+    if out is not None:
+        written = _write_tables(analysis.tables(), out, fmt)
+        if fmt in (Format.parquet, Format.csv):
+            typer.echo(f"wrote {len(written)} tables to {out}")
+    if fmt == Format.json:
+        typer.echo(json.dumps(to_json(analysis), indent=2))
+    elif fmt == Format.csv and out is None:
+        analysis.run_table.to_csv(sys.stdout, index=False)
+    elif fmt == Format.table:
+        typer.echo(text_report(analysis))
+
+
+@app.command("compare")
+def compare_command(
+    dir_a: Annotated[Path, typer.Argument(metavar="DIR_A", help="Runs of the first planner.")],
+    dir_b: Annotated[
+        Path, typer.Argument(metavar="DIR_B", help="Runs of the second planner, same scenarios.")
+    ],
+    fmt: Annotated[
+        Format, typer.Option("--format", help="table, csv, json, or parquet (needs --out).")
+    ] = Format.table,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Write the comparison tables into this folder.")
+    ] = None,
+) -> None:
+    """Two planners side by side (the paper's Tables 3 and 4), plus collisions and deadlocks."""
+    from mrd.analysis.report import _plain, compare, compare_text
+
+    if fmt == Format.parquet and out is None:
+        raise fail("--format parquet needs --out DIR")
+    a = _run_analysis([dir_a])
+    b = _run_analysis([dir_b])
+    tables = compare(a, b, names=(dir_a.name or str(dir_a), dir_b.name or str(dir_b)))
+    if all(tables[k].empty for k in ("length", "runs")):
+        raise fail(f"{dir_a} and {dir_b} have no scenario (and seed) in common")
+    if out is not None:
+        written = _write_tables(tables, out, fmt)
+        typer.echo(f"wrote {len(written)} tables to {out}", err=fmt == Format.json)
+    if fmt == Format.json:
+        payload = {
+            k: [{c: _plain(v) for c, v in row.items()} for row in t.to_dict("records")]
+            for k, t in tables.items()
+        }
+        typer.echo(json.dumps(payload, indent=2))
+    elif fmt == Format.csv and out is None:
+        for name, t in tables.items():
+            typer.echo(f"# {name}")
+            typer.echo(t.to_csv(index=False), nl=False)
+    elif fmt == Format.table:
+        typer.echo(compare_text(tables))
+
+
+@app.command("plot")
+def plot_command(
+    path: Annotated[Path, typer.Argument(metavar="RUN.rrd|DIR", help="One recording, or a folder of them.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Image file to write (.png, .svg, .pdf).")],
+    metric: Annotated[
+        str | None,
+        typer.Option(
+            "--metric",
+            help="Plot this metric across runs against the number of robots (default for a "
+            "folder: success_rate).",
+        ),
+    ] = None,
+    size: Annotated[
+        str | None,
+        typer.Option(
+            "--size",
+            help="Image size in pixels, WIDTHxHEIGHT (default 800x800 for a run, 900x600 for a metric).",
+        ),
+    ] = None,
+    dpi: Annotated[int, typer.Option("--dpi", min=20, max=600)] = 100,
+) -> None:
+    """Draw a run's trajectories (like the paper's Figs. 43-54) or a metric across runs."""
+    from mrd.analysis import plot as pl
+    from mrd.analysis.load import RecordingError, load_run
+
+    if not path.exists():
+        raise fail(f"{path}: no such file or directory")
+    if metric is not None and metric not in pl.METRIC_CHOICES:
+        raise fail(f"unknown metric {metric!r}; choose from {', '.join(pl.METRIC_CHOICES)}")
+    try:
+        if path.is_file() and metric is None:
+            wh = _parse_size(size) if size else pl.DEFAULT_SIZE
+            try:
+                run = load_run(path)
+            except RecordingError as exc:
+                raise fail(str(exc)) from None
+            s = run.steps.sort_values(["robot", "step"])
+            trajs = [g[["x", "y"]].to_numpy() for _, g in s.groupby("robot", sort=True)]
+            goals = list(zip(run.robots["goal_x"].tolist(), run.robots["goal_y"].tolist(), strict=True))
+            i = run.info
+            title = (
+                f"{i['scenario']} · {i['planner']} · seed {i['seed']}\n"
+                f"{i['status']} after {i['steps']} steps, {i['robots']} robots"
+            )
+            fig = pl.trajectory_figure(
+                run.truth,
+                trajs,
+                goals,
+                run.robots["robot_id"].tolist(),
+                run.sensed,
+                title=title,
+                size=wh,
+                dpi=dpi,
+            )
+        else:
+            wh = _parse_size(size) if size else (900, 600)
+            analysis = _run_analysis([path])
+            fig = pl.metric_figure(
+                analysis.run_table, analysis.robot_table, metric or "success_rate", size=wh, dpi=dpi
+            )
+        output.parent.mkdir(parents=True, exist_ok=True)
+        pl.save(fig, output)
+    except (ValueError, OSError) as exc:
+        raise fail(str(exc)) from None
+    typer.echo(f"wrote {output}")
