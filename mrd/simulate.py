@@ -74,7 +74,7 @@ def iter_run(
         starts=tuple(r.start for r in scenario.robots),
         goals=tuple(r.goal for r in scenario.robots),
         description=scenario.description,
-        extra=planner_extra(p),
+        extra={"connectivity": str(scenario.connectivity), **planner_extra(p)},
     )
     step = 0
     while step < scenario.max_steps and any(r.status == ACTIVE for r in p.robots):
