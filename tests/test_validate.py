@@ -178,7 +178,12 @@ def test_report_order_and_counts() -> None:
         (2, "jump"),
     ]
     assert report.counts() == {
-        "vertex": 0, "swap": 1, "diagonal_crossing": 0, "obstacle": 1, "corner_cutting": 0, "jump": 2,
+        "vertex": 0,
+        "swap": 1,
+        "diagonal_crossing": 0,
+        "obstacle": 1,
+        "corner_cutting": 0,
+        "jump": 2,
         "out_of_bounds": 0,
     }
     assert report.collisions() == 1
