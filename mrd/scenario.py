@@ -236,10 +236,18 @@ def read_scenario(path: str | Path) -> Scenario:
 
 
 # ---- built-in scenarios ----------------------------------------------------------------------------
+NOT_SCENARIOS = frozenset({"batches"})
+"""Folders of ``datasets/`` that hold other files (batch specs), not scenarios."""
+
+
 def list_scenarios(pattern: str = "*") -> list[str]:
     """Names of built-in scenarios (``paper/worked-example``...), sorted; a glob or suite name filters."""
     root = datasets_root()
-    names = sorted(str(p.relative_to(root).with_suffix("")) for p in root.rglob("*.toml"))
+    names = sorted(
+        str(p.relative_to(root).with_suffix(""))
+        for p in root.rglob("*.toml")
+        if p.relative_to(root).parts[0] not in NOT_SCENARIOS
+    )
     if pattern in {n.split("/")[0] for n in names}:
         pattern = f"{pattern}/*"
     return [n for n in names if fnmatch.fnmatchcase(n, pattern)]

@@ -70,3 +70,12 @@ def test_unknown_scenario_name() -> None:
 def test_missing_robots(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="robots"):
         read_scenario(write(tmp_path, '[map]\nrows = [".."]\n'))
+
+
+def test_every_builtin_scenario_loads() -> None:
+    from mrd.scenario import list_scenarios
+
+    names = list_scenarios()
+    assert names and all(not n.startswith("batches/") for n in names)
+    for name in names:
+        assert load_scenario(name).robots

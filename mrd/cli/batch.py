@@ -1,0 +1,147 @@
+"""``mrd batch``: run a sweep of scenarios x planners x seeds from a TOML spec (docs/batch.md).
+
+Exit status: 0 when every run of the spec has an ``ok`` row, 1 when some run failed (error, timeout,
+crashed), 2 for a bad spec or bad arguments (nothing runs), 130 when interrupted (rerun to resume).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from mrd.cli import app, fail
+from mrd.errors import MrdError
+
+
+@app.command("batch")
+def batch_command(
+    spec: Annotated[str, typer.Argument(help="A batch spec .toml file, or a built-in batch name (paper).")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Output folder: runs/<id>.rrd and results/<id>.parquet.")
+    ],
+    workers: Annotated[
+        int | None, typer.Option("--workers", "-j", help="Worker processes (default: number of CPUs).")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Run on a Dask cluster: tcp://HOST:PORT (needs mrd\\[cluster])."),
+    ] = None,
+    retry_failed: Annotated[
+        bool, typer.Option("--retry-failed", help="Run again the runs whose last result is not ok.")
+    ] = False,
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="Validate the spec, count the runs, run nothing.")
+    ] = False,
+) -> None:
+    """Run every scenario x planner x seed of a batch spec; resumable (finished runs are skipped)."""
+    from mrd.batch.runner import plan_runs, run_batch
+    from mrd.batch.spec import load_spec
+
+    if workers is not None and workers < 1:
+        raise fail(f"--workers must be at least 1, got {workers}")
+    if workers is not None and scheduler:
+        raise fail("--workers applies to local runs; a Dask cluster has its own workers")
+    try:
+        bs = load_spec(spec)
+        plan = plan_runs(bs, out)
+    except MrdError as exc:
+        raise fail(str(exc)) from None
+    if dry_run:
+        typer.echo(
+            f"{bs.name}: {len(plan.tasks)} runs ({len(bs.planners)} planners"
+            + (f", {plan.duplicates} duplicates dropped" if plan.duplicates else "")
+            + ")"
+        )
+        return
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    console = Console(stderr=True)
+    progress = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("ok {task.fields[ok]} · failed {task.fields[failed]}"),
+        TimeElapsedColumn(),
+        TextColumn("eta"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+        disable=not console.is_terminal,
+    )
+    state: dict[str, Any] = {"task": None, "ok": 0, "failed": 0}
+
+    def on_start(total: int, todo: int) -> None:
+        done = total - todo
+        n_workers = min(workers or os.cpu_count() or 1, todo)
+        where = f" on {scheduler or f'{n_workers} worker' + ('s' if n_workers > 1 else '')}" if todo else ""
+        console.print(f"{bs.name}: {total} runs, {done} already done, {todo} to run{where}")
+        state["task"] = progress.add_task(bs.name, total=todo, ok=0, failed=0)
+
+    def on_row(row: dict[str, Any]) -> None:
+        key = "ok" if row["status"] == "ok" else "failed"
+        state[key] += 1
+        if row["status"] != "ok":
+            console.print(
+                f"[red]{row['status']}[/red] {row['scenario']} {row['planner']} seed {row['seed']} "
+                f"({row['run_id']}): {row.get('error') or ''}",
+                markup=True,
+                highlight=False,
+            )
+        progress.update(state["task"], advance=1, ok=state["ok"], failed=state["failed"])
+
+    try:
+        with progress:
+            report = run_batch(
+                bs,
+                out,
+                workers=workers,
+                scheduler=scheduler,
+                retry_failed=retry_failed,
+                on_start=on_start,
+                on_row=on_row,
+                plan=plan,
+            )
+    except MrdError as exc:
+        raise fail(str(exc)) from None
+    except KeyboardInterrupt:
+        typer.echo(
+            f"interrupted: finished runs are saved in {out}; run the same command again to resume", err=True
+        )
+        raise typer.Exit(130) from None
+    _print_summary(report)
+    raise typer.Exit(report.exit_code)
+
+
+def _print_summary(report: Any) -> None:
+    from mrd.batch.runner import summary_rows
+
+    rows = summary_rows(report.results)
+    header = (
+        f"{'planner':16} {'runs':>6} {'ok':>6} {'failed':>6} {'success':>8} {'collisions':>10} "
+        f"{'median s':>9}"
+    )
+    typer.echo(header)
+    for r in rows:
+        med = "-" if math.isnan(r["median_wall_s"]) else f"{r['median_wall_s']:.3f}"
+        typer.echo(
+            f"{r['planner']:16} {r['runs']:6d} {r['ok']:6d} {r['failed']:6d} {r['success_rate']:8.1%} "
+            f"{r['collisions']:10d} {med:>9}"
+        )
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(report.counts.items()))
+    typer.echo(
+        f"{report.total} runs ({counts or 'none'}); ran {report.ran} now, "
+        f"{report.skipped} were already done. Results: {report.out / 'results'} (mrd.batch.load_results)"
+    )
