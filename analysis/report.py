@@ -75,8 +75,12 @@ class Analysis:
         return out
 
 
-def analyze(loaded: Loaded, options: Options | None = None) -> Analysis:
-    """All metrics of all loaded runs."""
+def analyze(loaded: Loaded, options: Options | None = None, *, solo: bool = True) -> Analysis:
+    """All metrics of all loaded runs.
+
+    ``solo=False`` skips the robot-level single-robot optimum (``deviation_vs_solo``): no run-level
+    metric uses it, and its Dijkstra per robot would dominate a batch of large maps.
+    """
     o = options or Options()
     lo = loaded
     if lo.runs.empty:
@@ -90,7 +94,12 @@ def analyze(loaded: Loaded, options: Options | None = None) -> Analysis:
             o,
         )
     robot_table = m.robot_metrics(
-        lo.steps, lo.robots, runs=lo.runs, maps=lo.maps, planner=lo.planner, conflicts=lo.conflicts
+        lo.steps,
+        lo.robots,
+        runs=lo.runs,
+        maps=lo.maps if solo else None,
+        planner=lo.planner,
+        conflicts=lo.conflicts,
     )
     dead = dl.detect(
         lo.steps,

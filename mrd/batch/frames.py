@@ -154,34 +154,10 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
 
 
 def run_metrics_row(lo: Loaded) -> dict[str, Any]:
-    """The run-level metrics of a one-run ``Loaded``, as ``mrd analyze`` computes them.
+    """The run-level metrics of a one-run ``Loaded``, computed by ``mrd analyze``'s own function."""
+    from mrd.analysis.report import analyze
 
-    Same calls and detector settings as ``mrd.analysis.report.analyze``, minus the robot-level optimum
-    (``solo_length``): run-level metrics do not use it, and its pure-Python Dijkstra per robot would
-    dominate the batch on large maps.
-    """
-    from mrd.analysis import deadlocks as dl
-    from mrd.analysis import metrics as m
-    from mrd.analysis.report import Options
-
-    o = Options()
-    robot_table = m.robot_metrics(lo.steps, lo.robots, runs=lo.runs, conflicts=lo.conflicts)
-    dead = dl.detect(
-        lo.steps,
-        lo.robots,
-        k=o.k,
-        distance=o.distance,
-        max_period=o.max_period,
-        min_repeats=o.min_repeats,
-        min_visits=o.min_visits,
-        maps=lo.maps,
-        runs=lo.runs,
-    )
-    viol = m.violations(lo.steps, lo.maps, lo.runs)
-    table = m.run_metrics(
-        robot_table, lo.steps, runs=lo.runs, conflicts=lo.conflicts, deadlocks=dead, viol=viol
-    )
-    row = table.iloc[0].to_dict()
+    row = analyze(lo, solo=False).run_table.iloc[0].to_dict()
     return {k: _plain(v) for k, v in row.items()}
 
 
