@@ -10,7 +10,7 @@ import math
 import os
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -377,6 +377,16 @@ def _labels(a: Analysis, b: Analysis, names: tuple[str, str]) -> tuple[str, str]
     if la == lb:
         la, lb = f"{la} (A)", f"{lb} (B)"
     return la, lb
+
+
+def select_planner(an: Analysis, planner: str) -> Analysis:
+    """The runs of one planner (e.g. to compare two planners recorded into one batch folder)."""
+    runs = set(an.run_table.loc[an.run_table[n.PLANNER].astype(str) == planner, n.RUN])
+    return replace(
+        an,
+        robot_table=an.robot_table[an.robot_table[n.RUN].isin(runs)].reset_index(drop=True),
+        run_table=an.run_table[an.run_table[n.RUN].isin(runs)].reset_index(drop=True),
+    )
 
 
 def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> dict[str, pd.DataFrame]:

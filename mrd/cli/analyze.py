@@ -180,8 +180,16 @@ def analyze_command(
 def compare_command(
     dir_a: Annotated[Path, typer.Argument(metavar="DIR_A", help="Runs of the first planner.")],
     dir_b: Annotated[
-        Path, typer.Argument(metavar="DIR_B", help="Runs of the second planner, same scenarios.")
-    ],
+        Path | None,
+        typer.Argument(metavar="[DIR_B]", help="Runs of the second planner, same scenarios."),
+    ] = None,
+    planners: Annotated[
+        str | None,
+        typer.Option(
+            "--planners",
+            help="A,B: compare these two planners' runs found in DIR_A (e.g. a `mrd batch` runs/ folder).",
+        ),
+    ] = None,
     fmt: Annotated[
         Format, typer.Option("--format", help="table, csv, json, or parquet (needs --out).")
     ] = Format.table,
@@ -194,11 +202,36 @@ def compare_command(
 
     if fmt == Format.parquet and out is None:
         raise fail("--format parquet needs --out DIR")
-    a = _run_analysis([dir_a])
-    b = _run_analysis([dir_b])
-    tables = compare(a, b, names=(dir_a.name or str(dir_a), dir_b.name or str(dir_b)))
+    if planners is not None:
+        from mrd.analysis.report import select_planner
+
+        pair = [p.strip() for p in planners.split(",")]
+        if len(pair) != 2 or not all(pair) or pair[0] == pair[1]:
+            raise fail(f"--planners takes two different planner names, A,B; got {planners!r}")
+        if dir_b is not None:
+            raise fail("with --planners give one folder (DIR_A) holding both planners' runs")
+        from mrd.analysis import names as n
+
+        both = _run_analysis([dir_a])
+        found = set(both.run_table[n.PLANNER].astype(str)) if not both.run_table.empty else set()
+        missing = [p for p in pair if p not in found]
+        if missing:
+            raise fail(
+                f"no runs of {', '.join(missing)} in {dir_a} (found: {', '.join(sorted(found)) or 'none'})"
+            )
+        a, b = (select_planner(both, p) for p in pair)
+        names = (pair[0], pair[1])
+        where = f"{dir_a} ({pair[0]} vs {pair[1]})"
+    else:
+        if dir_b is None:
+            raise fail("give two folders DIR_A DIR_B, or one folder and --planners A,B")
+        a = _run_analysis([dir_a])
+        b = _run_analysis([dir_b])
+        names = (dir_a.name or str(dir_a), dir_b.name or str(dir_b))
+        where = f"{dir_a} and {dir_b}"
+    tables = compare(a, b, names=names)
     if all(tables[k].empty for k in ("length", "runs")):
-        raise fail(f"{dir_a} and {dir_b} have no scenario (and seed) in common")
+        raise fail(f"{where}: no scenario (and seed) in common")
     if out is not None:
         written = _write_tables(tables, out, fmt)
         typer.echo(f"wrote {len(written)} tables to {out}", err=fmt == Format.json)

@@ -1,0 +1,55 @@
+"""`mrd compare` on one folder holding two planners' runs (what `mrd batch` writes)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from itertools import pairwise
+from pathlib import Path
+
+from mrd.recorders.base import record_run
+from mrd.recorders.rerun_recorder import RerunRecorder
+
+from mrd.scenario import load_scenario
+from mrd.simulate import iter_run, run
+
+
+def test_compare_planners_in_one_folder(tmp_path: Path) -> None:
+    for planner in ("mrdstar", "naive"):
+        for scene in ("paper/worked-example", "paper/cst3-n"):
+            out = tmp_path / f"{planner}-{scene.split('/')[1]}.rrd"
+            record_run(iter_run(load_scenario(scene), planner), RerunRecorder(out, detail="summary"))
+    res = subprocess.run(
+        [sys.executable, "-c", "from mrd.cli import main; main()", "compare", str(tmp_path),
+         "--planners", "mrdstar,naive", "--format", "json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    tables = json.loads(res.stdout)
+    rows = {(r["scenario"], r["robot"]): r for r in tables["length"]}
+    assert set(rows) == {(s, r) for s in ("paper/worked-example", "paper/cst3-n") for r in ("R1", "R2")}
+    # lengths recomputed here from the planner's own trajectories (diagonal = sqrt 2)
+    for planner in ("mrdstar", "naive"):
+        traj = run(load_scenario("paper/worked-example"), planner).trajectories[1]
+        length = sum(((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5 for a, b in pairwise(traj))
+        assert abs(rows[("paper/worked-example", "R2")][planner] - length) < 1e-9
+    summary = {r["planner"]: r for r in tables["summary"]}
+    assert summary["mrdstar"]["collisions"] == 0 and summary["naive"]["collisions"] >= 1
+
+
+def test_compare_planners_errors(tmp_path: Path) -> None:
+    record_run(
+        iter_run(load_scenario("paper/worked-example"), "mrdstar"),
+        RerunRecorder(tmp_path / "a.rrd", detail="summary"),
+    )
+    for args, msg in (
+        (["--planners", "mrdstar,naive"], "no runs of naive"),
+        (["--planners", "mrdstar"], "two different planner names"),
+        ([], "give two folders"),
+    ):
+        res = subprocess.run(
+            [sys.executable, "-c", "from mrd.cli import main; main()", "compare", str(tmp_path), *args],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert res.returncode != 0 and msg in res.stderr and "Traceback" not in res.stderr
