@@ -22,12 +22,12 @@ Three decisions where the paper is silent, on by default and documented in docs/
 * Re-check: the pass over the higher-priority robots (lines 33-46) sees the robot's next cell as it is
   when each pair is checked; AUVs set for a later pair can move it into a conflict with an earlier one.
   If the next cell changed during a pass, the pass is repeated (at most ``MAX_PASSES`` in all) with the
-  collision rules (CST1-5, adjacency), not the crowding precaution.
-* Crossings: after the checks against the
-higher-priority robots, a robot whose next move would cross a higher-priority robot's diagonal move
-(opposite diagonals of one 2x2 square) makes its next cell an AUV (kind ``crossing``) and replans,
-until no crossing is left or it has no move. The paper's vertex-only collision model does not see such
-crossings.
+  collision rules (CST1-5, adjacency), not the crowding precaution; and again if the checks against
+  lower-priority robots moved the next cell.
+* Crossings: after the checks against the higher-priority robots, a robot whose next move would cross a
+  higher-priority robot's diagonal move (opposite diagonals of one 2x2 square) makes its next cell an
+  AUV (kind ``crossing``) and replans, until no crossing is left, it has no move, or 8 rounds have
+  passed. The paper's vertex-only collision model does not see such crossings.
 
 Then every robot moves to argmin c + g (lines 64-67); one that has no path because of its AUVs waits.
 Lower-priority robots are seen through their plans of the previous step (they have not run UpdatePath
@@ -99,6 +99,17 @@ class MRDStarLite(GridPlanner):
             else:
                 return
 
+    def _settle(self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], changed: bool) -> None:
+        """The re-check and crossing extensions (docs/decisions.md) after a pass that may have moved the
+        next cell: repeat the higher-priority pass while the next cell keeps changing (at most
+        ``MAX_PASSES`` passes in all), then remove crossings."""
+        passes = 1
+        while self.recheck and changed and passes < MAX_PASSES:
+            changed = self._against_higher(me, i, step, out, first_pass=False)
+            passes += 1
+        if self.avoid_crossings:
+            self._avoid_crossings(me, i, step, out)
+
     def _against_higher(
         self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], first_pass: bool
     ) -> bool:
@@ -152,12 +163,8 @@ class MRDStarLite(GridPlanner):
                 reports[i] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
                 continue
             changed = self._against_higher(me, i, step, conflicts, first_pass=True)  # lines 33-46
-            passes = 1
-            while self.recheck and changed and passes < MAX_PASSES:
-                changed = self._against_higher(me, i, step, conflicts, first_pass=False)
-                passes += 1
-            if self.avoid_crossings:
-                self._avoid_crossings(me, i, step, conflicts)
+            self._settle(me, i, step, conflicts, changed)
+            before_lower = me.next_cell()
             for j in range(i + 1, len(robots)):  # lines 47-55: against lower-priority robots
                 other = robots[j]
                 me_n, o_n = me.next_cell(), other.next_cell()
@@ -168,5 +175,9 @@ class MRDStarLite(GridPlanner):
                 elif adjacent(me.pos, other.pos):
                     self._apply(me, other, "adjacent", "cell", (other.pos,), step, i, j, conflicts)
                 me.dstar.update()  # line 55
+            if me.next_cell() != before_lower:
+                # the lower-priority rules moved the next cell: check it against the higher ones again.
+                # Every adjacent lower robot's cell is an AUV by now, so no lower rule can be undone.
+                self._settle(me, i, step, conflicts, True)
             reports[i] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
         return self.finish_step(step, reports, conflicts, wait_reason="no_path_auv")

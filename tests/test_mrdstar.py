@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from mrd.moves import DIRECTION_NAMES, direction_of
+from mrd.mrdstar import MRDStarLite
 from mrd.scenario import list_scenarios, load_scenario, movingai_scenario
-from mrd.simulate import run
+from mrd.simulate import PLANNERS, run
 from mrd.validate import validate
 from tests.oracle import dijkstra_cost
 
@@ -111,7 +112,7 @@ def test_hidden_obstacles_are_sensed_and_never_entered() -> None:
     assert validate(result.trajectories, sc.obstacles(), sc.model).counts()["obstacle"] == 0
     # nobody knows them at step 0: the first plans go through them
     first = result.steps[0]
-    assert any(set(r.planned_path) & hidden for r in first.robots) or discovered
+    assert any(set(r.planned_path) & hidden for r in first.robots)
 
 
 def test_paper_variant_without_extensions_differs_only_where_documented() -> None:
@@ -125,13 +126,14 @@ BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movinga
 
 
 @pytest.mark.skipif(not (BENCH / "maps").is_dir(), reason="../shared/benchmarks/movingai not present")
-def test_recheck_closes_the_single_pass_gap_on_movingai() -> None:
+def test_recheck_closes_the_single_pass_gap_on_movingai(monkeypatch: pytest.MonkeyPatch) -> None:
     """random-32-32-10 x30: one pass over the higher-priority robots (Fig. 40 literally) lets AUVs from
     a later pair push a robot into an earlier robot's next cell; the re-check extension must not."""
     sc = movingai_scenario(
         BENCH / "maps" / "random-32-32-10.map", BENCH / "scen" / "random-32-32-10-random-1.scen", 30
     )
-    literal = run(sc, "mrdstar-paper")
+    monkeypatch.setitem(PLANNERS, "no-recheck", lambda s, cap: MRDStarLite(s, recheck=False))
+    literal = run(sc, "no-recheck")
     ours = run(sc, "mrdstar")
     assert validate(literal.trajectories, sc.obstacles(), sc.model).collisions() >= 1
     report = validate(ours.trajectories, sc.obstacles(), sc.model)

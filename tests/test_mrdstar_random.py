@@ -42,7 +42,7 @@ def scenarios(draw: st.DrawFn) -> Scenario:
     )
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(), st.sampled_from(["mrdstar", "mrdstar-paper", "naive"]))
 def test_random_runs_end_and_moves_are_legal(sc: Scenario, planner: str) -> None:
     result = run(sc, planner)
@@ -56,5 +56,9 @@ def test_random_runs_end_and_moves_are_legal(sc: Scenario, planner: str) -> None
     assert counts["corner_cutting"] == 0
     for t, spec, reached in zip(trajs, sc.robots, result.end.reached, strict=True):
         assert reached == (t[-1] == spec.goal)
+    if planner == "mrdstar":
+        # not a claim of the paper for every map (it has no completeness proof), but what we find:
+        # if hypothesis ever shows a collision, the example is the bug report
+        assert report.collisions() == 0, report.violations
     event(f"{planner}: {result.end.status}")
     event(f"{planner}: collisions={'yes' if report.collisions() else 'no'}")
