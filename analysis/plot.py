@@ -24,26 +24,11 @@ from matplotlib.patches import Patch, Polygon, Rectangle
 from matplotlib.ticker import MaxNLocator
 from mrd.analysis import names as n
 
+from mrd import palette
+
 DEFAULT_SIZE = (800, 800)
 DEFAULT_DPI = 100
-ROBOT_COLOURS = (
-    "#e6194b",
-    "#3cb44b",
-    "#4363d8",
-    "#f58231",
-    "#d61ad6",
-    "#42d4f4",
-    "#9a6324",
-    "#808000",
-    "#911eb4",
-    "#469990",
-    "#000075",
-    "#f032e6",
-    "#800000",
-    "#bfef45",
-    "#fabed4",
-)
-"""R1 red, R2 green, R3 blue as in the paper; R4 orange instead of the paper's white (invisible on white)."""
+ROBOT_COLOURS = palette.ROBOT_COLOURS
 RUN_METRICS = (
     n.SUCCESS_RATE,
     n.MAKESPAN,

@@ -60,7 +60,7 @@ class GridPlanner(ABC):
                     auvs=tuple(r.temp.values()),
                     planned_path=path,
                     discovered=discovered,
-                    keys=r.keys(expansions),
+                    keys=r.keys(expansions) if r.index in reports else None,
                     replan_us=seconds * 1e6,
                     g_field=r.dstar.g_field() if self.capture_fields else None,
                     rhs_field=r.dstar.rhs_field() if self.capture_fields else None,

@@ -39,13 +39,15 @@ from mrd import __version__
 from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
+from mrd.palette import ROBOT_COLOURS, robot_rgb
+from mrd.planner_base import PATH_CAP
 
 from .blueprint import make_blueprint
 
 SCHEMA_VERSION = 1
 DETAILS: tuple[str, ...] = ("summary", "standard", "full")
 Detail = Literal["summary", "standard", "full"]
-DEFAULT_PATH_CAP = 64
+DEFAULT_PATH_CAP = PATH_CAP
 """Points kept per planned path: enough to see where a robot heads, bounded on 1000-cell paths."""
 FIELD_CELL_LIMIT = 128 * 128
 """``full`` detail logs g/rhs tensors only for maps with at most this many cells (64 KiB per field)."""
@@ -63,12 +65,8 @@ MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (1, "obstacle", (40, 40, 40)),
     (2, "hidden obstacle", (170, 150, 215)),
 )
-PALETTE: tuple[tuple[int, int, int], ...] = (
-    (31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14),
-    (23, 190, 207), (227, 119, 194), (140, 86, 75), (188, 189, 34), (90, 90, 90),
-    (0, 0, 160), (150, 0, 0), (0, 128, 128), (128, 128, 0), (220, 0, 220),
-    (0, 200, 90), (80, 80, 230), (205, 92, 60), (0, 160, 255), (150, 80, 0),
-)  # fmt: skip
+PALETTE: tuple[tuple[int, int, int], ...] = tuple(robot_rgb(i) for i in range(len(ROBOT_COLOURS)))
+"""The same colours as ``mrd plot`` (``mrd.palette``)."""
 SENSED_COLOR = (0, 0, 0)
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]")
 
@@ -81,9 +79,11 @@ def entity_names(robot_ids: Sequence[str]) -> list[str]:
     """The ``<id>`` path segment of each robot: unsafe characters -> ``_``, made unique with ``_<i>``."""
     names: list[str] = []
     for i, rid in enumerate(robot_ids):
-        name = _UNSAFE.sub("_", rid) or f"robot{i}"
-        if name in names:
-            name = f"{name}_{i}"
+        base = _UNSAFE.sub("_", rid) or f"robot{i}"
+        name, k = base, i
+        while name in names:  # "x?" and "x!" both give "x_"; a suffix may itself be taken
+            name = f"{base}_{k}"
+            k += 1
         names.append(name)
     return names
 

@@ -175,6 +175,8 @@ def test_conflicts_match_the_planner(demo: tuple[Path, RunResult]) -> None:
 def test_dstar_paths_metrics_and_belief(demo: tuple[Path, RunResult]) -> None:
     path, res = demo
     T = res.end.steps
+    # robots that arrived early stop planning: both branches below are exercised
+    assert any(rs.keys is None for s in res.steps for rs in s.robots)
     for i, rid in enumerate(res.start.robot_ids):
         dstar = {r["step"]: r for r in rows(path, f"/robots/{rid}/dstar", "km")}
         for step in res.steps:
