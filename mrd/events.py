@@ -1,7 +1,8 @@
 """What a multi-robot run yields, step by step: the only interface between planners and recorders.
 
-Planners (``mrd.multirobot``) are pure: they yield a ``RunStart`` once, then one ``StepRecord`` per step,
-then a ``RunEnd``. Recorders (``mrd.recorders``) consume these and do all I/O.
+Planners (``mrd.mrdstar``, ``mrd.naive``, ``mrd.peers`` on ``mrd.planner_base``) are pure: through
+``mrd.simulate.iter_run`` they yield a ``RunStart`` once, then one ``StepRecord`` per step, then a
+``RunEnd``. Recorders (``mrd.recorders``) consume these and do all I/O.
 
 Step semantics: at step ``t`` every robot stands at ``RobotStep.position`` (p_t); the planner decides and
 the robot ends the step at ``RobotStep.next_position`` (p_{t+1}). ``RunEnd.final_positions`` are the cells
@@ -38,8 +39,9 @@ class AuvCell:
 
     cell: Cell
     template: str
-    """``AUVT1``, ``AUVT2``, ``AUVT3`` or ``cell`` (a single cell: CST1's conflict cell, or a robot's
-    current cell for CST3/CST4/adjacency)."""
+    """``AUVT1``, ``AUVT2``, ``AUVT3`` or ``cell`` (a single cell: CST1's conflict cell, a robot's
+    current cell for CST3/CST4/adjacency, or the next cell a crossing would use); ``robot`` for the naive
+    planner's blocked robot cells."""
     source: int
     """Index (priority order) of the robot whose position and heading produced it."""
 

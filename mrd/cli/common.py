@@ -2,18 +2,30 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from mrd.errors import MrdError
 from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, list_scenarios, load_scenario
+
+COST_HELP = "unit or octile; overrides the scenario's (MovingAI default: unit)."
+CC_HELP = "Allow cutting corners; overrides the scenario's (MovingAI default: no)."
+SENSE_HELP = "Sensing window radius (3 = the paper's 7x7); overrides the scenario's (MovingAI default: 3)."
+STEPS_HELP = "Step limit; overrides the scenario's (MovingAI default: 500)."
+
+
+def is_pattern(name: str) -> bool:
+    """A glob or a suite name (``paper``): it may name any number of scenarios."""
+    if any(ch in name for ch in "*?["):
+        return True
+    return not Path(name).exists() and name not in list_scenarios() and bool(list_scenarios(name))
 
 
 def scenarios_from_names(names: list[str]) -> list[Scenario]:
     """Files, built-in names, suite names (``paper``) and globs (``paper/cst3-*``), in the given order."""
     out: list[Scenario] = []
     for name in names:
-        if any(ch in name for ch in "*?[") or (not Path(name).exists() and list_scenarios(name) and
-                                                 name not in list_scenarios()):  # fmt: skip
+        if is_pattern(name):
             matches = list_scenarios(name)
             if not matches:
                 raise MrdError(f"no built-in scenario matches {name!r} (see `mrd scenarios`)")
@@ -23,16 +35,49 @@ def scenarios_from_names(names: list[str]) -> list[Scenario]:
     return out
 
 
+def check_planner(name: str) -> None:
+    """Fail early (before any file is touched) on an unknown planner name."""
+    from mrd.simulate import PLANNERS
+
+    if name not in PLANNERS:
+        raise MrdError(f"unknown planner {name!r} (choose from: {', '.join(sorted(PLANNERS))})")
+
+
+def with_overrides(
+    sc: Scenario,
+    cost: str | None = None,
+    corner_cutting: bool | None = None,
+    sensing_radius: int | None = None,
+    max_steps: int | None = None,
+) -> Scenario:
+    """The scenario with the settings given on the command line replaced (validated again)."""
+    changes: dict[str, object] = {
+        k: v
+        for k, v in (
+            ("cost", cost),
+            ("corner_cutting", corner_cutting),
+            ("sensing_radius", sensing_radius),
+            ("max_steps", max_steps),
+        )
+        if v is not None
+    }
+    return replace(sc, **changes) if changes else sc  # type: ignore[arg-type]
+
+
 def movingai_from_options(
     map_path: Path | None,
     scen_path: Path | None,
     agents: int | None,
-    cost: str,
-    corner_cutting: bool,
-    sensing_radius: int = DEFAULT_SENSING_RADIUS,
-    max_steps: int = DEFAULT_MAX_STEPS,
+    cost: str | None = None,
+    corner_cutting: bool | None = None,
+    sensing_radius: int | None = None,
+    max_steps: int | None = None,
 ) -> Scenario | None:
-    """The MovingAI scenario named by --map/--scen/--agents, None if none of them is given."""
+    """The MovingAI scenario named by --map/--scen/--agents, None if none of them is given.
+
+    Defaults for MovingAI input: unit cost, no corner cutting (the benchmark's rule), sensing radius 3,
+    500 steps.
+    """
     from mrd.scenario import movingai_scenario
 
     given = [x is not None for x in (map_path, scen_path, agents)]
@@ -40,8 +85,13 @@ def movingai_from_options(
         return None
     if not all(given):
         raise MrdError("MovingAI input needs all of --map, --scen and --agents")
-    assert map_path is not None and scen_path is not None and agents is not None
+    assert map_path is not None and scen_path is not None and agents is not None  # narrowed above
     return movingai_scenario(
-        map_path, scen_path, agents, cost=cost, corner_cutting=corner_cutting,
-        sensing_radius=sensing_radius, max_steps=max_steps,
-    )  # fmt: skip
+        map_path,
+        scen_path,
+        agents,
+        cost=cost or "unit",
+        corner_cutting=bool(corner_cutting),
+        sensing_radius=DEFAULT_SENSING_RADIUS if sensing_radius is None else sensing_radius,
+        max_steps=DEFAULT_MAX_STEPS if max_steps is None else max_steps,
+    )

@@ -1,8 +1,9 @@
 """``mrd path``: single-robot D* Lite shortest paths on a map, one start/goal pair or a MovingAI .scen file.
 
-Defaults are the paper's move model: unit costs (every move, diagonal or not, costs 1) and no corner
-cutting. MovingAI's optimal lengths assume ``--cost octile --no-corner-cutting``, so pass ``--cost
-octile`` to compare with a .scen file's optimal lengths (corner cutting is already off by default).
+Defaults: unit costs (every move, diagonal or not, costs 1: the paper's cost model) and no corner
+cutting (MovingAI's rule; the paper's own scenes allow it, docs/decisions.md). MovingAI's optimal
+lengths assume ``--cost octile --no-corner-cutting``, so pass ``--cost octile`` to compare with a .scen
+file's optimal lengths (corner cutting is already off by default).
 
 MAP is a MovingAI ``.map`` file, or a plain text file of rows in the inline-map characters
 (mrd.ascii_map: ``.`` ``@`` ``?`` and ``TOGSW``); ``?`` cells are unknown and planned through (the

@@ -16,18 +16,27 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from mrd.cli import app, fail
-from mrd.cli.common import movingai_from_options, scenarios_from_names
+from mrd.cli.common import (
+    CC_HELP,
+    COST_HELP,
+    SENSE_HELP,
+    STEPS_HELP,
+    check_planner,
+    is_pattern,
+    movingai_from_options,
+    scenarios_from_names,
+    with_overrides,
+)
 from mrd.errors import MrdError
 from mrd.events import StepRecord
 from mrd.recorders.base import Event
-from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, list_scenarios
+from mrd.scenario import Scenario
 from mrd.simulate import PLANNERS
 
 DEFAULT_SCENARIO = "paper/demo"
@@ -37,13 +46,6 @@ DEFAULT_FOLDER = "mrd-recordings"
 def output_name(scenario_name: str) -> str:
     """``paper/cst3-n`` -> ``mrd-paper-cst3-n.rrd``."""
     return f"mrd-{scenario_name.replace('/', '-').replace(os.sep, '-')}.rrd"
-
-
-def _is_pattern(name: str) -> bool:
-    """A glob or a suite name (``paper``): it may name any number of scenarios."""
-    if any(ch in name for ch in "*?["):
-        return True
-    return not Path(name).exists() and name not in list_scenarios() and bool(list_scenarios(name))
 
 
 def _delayed(events: Iterator[Event], delay: float) -> Iterator[Event]:
@@ -93,12 +95,10 @@ def record_command(
     map_path: Annotated[Path | None, typer.Option("--map", help="MovingAI .map file.")] = None,
     scen_path: Annotated[Path | None, typer.Option("--scen", help="MovingAI .scen file.")] = None,
     agents: Annotated[int | None, typer.Option(help="Robots from the first N rows of --scen.")] = None,
-    cost: Annotated[str, typer.Option(help="MovingAI input: unit or octile.")] = "unit",
-    corner_cutting: Annotated[bool, typer.Option(help="MovingAI input: allow cutting corners.")] = False,
-    sensing_radius: Annotated[int, typer.Option(help="MovingAI input: sensing window radius.")] = (
-        DEFAULT_SENSING_RADIUS
-    ),
-    max_steps: Annotated[int | None, typer.Option(help="Step limit (default: the scenario's own).")] = None,
+    cost: Annotated[str | None, typer.Option(help=COST_HELP)] = None,
+    corner_cutting: Annotated[bool | None, typer.Option(help=CC_HELP)] = None,
+    sensing_radius: Annotated[int | None, typer.Option(help=SENSE_HELP)] = None,
+    max_steps: Annotated[int | None, typer.Option(help=STEPS_HELP)] = None,
 ) -> None:
     """Run scenarios and record every step into Rerun .rrd files (open them with `mrd view FILE`)."""
     from mrd.recorders.rerun_recorder import DETAILS
@@ -110,12 +110,10 @@ def record_command(
     try:
         if detail not in DETAILS:
             raise MrdError(f"--detail must be one of {', '.join(DETAILS)}, not {detail!r}")
-        if planner not in PLANNERS:
-            raise MrdError(f"unknown planner {planner!r} (choose from: {', '.join(sorted(PLANNERS))})")
-        if max_steps is not None and max_steps < 0:
-            raise MrdError(f"--max-steps must be at least 0, not {max_steps}")
-        limit = DEFAULT_MAX_STEPS if max_steps is None else max_steps
-        sc = movingai_from_options(map_path, scen_path, agents, cost, corner_cutting, sensing_radius, limit)
+        check_planner(planner)
+        sc = movingai_from_options(
+            map_path, scen_path, agents, cost, corner_cutting, sensing_radius, max_steps
+        )
         if sc is not None:
             if names:
                 raise MrdError("give either scenario names or --map/--scen/--agents, not both")
@@ -123,9 +121,8 @@ def record_command(
         else:
             names = names or [DEFAULT_SCENARIO]
             jobs = scenarios_from_names(names)
-            folder_mode = len(jobs) > 1 or any(_is_pattern(n) for n in names)
-            if max_steps is not None:
-                jobs = [replace(j, max_steps=max_steps) for j in jobs]
+            folder_mode = len(jobs) > 1 or any(is_pattern(n) for n in names)
+            jobs = [with_overrides(j, cost, corner_cutting, sensing_radius, max_steps) for j in jobs]
         targets = _targets([j.name for j in jobs], output, folder_mode)
         if not folder_mode:
             current = jobs[0]

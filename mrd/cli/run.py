@@ -11,9 +11,18 @@ from typing import Annotated, Any
 import typer
 
 from mrd.cli import app
-from mrd.cli.common import movingai_from_options, scenarios_from_names
+from mrd.cli.common import (
+    CC_HELP,
+    COST_HELP,
+    SENSE_HELP,
+    STEPS_HELP,
+    check_planner,
+    movingai_from_options,
+    scenarios_from_names,
+    with_overrides,
+)
 from mrd.errors import MrdError
-from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, list_scenarios, load_scenario
+from mrd.scenario import list_scenarios, load_scenario
 from mrd.simulate import PLANNERS, RunResult, run
 from mrd.validate import validate
 
@@ -62,15 +71,14 @@ def run_command(
     map_path: Annotated[Path | None, typer.Option("--map", help="MovingAI .map file.")] = None,
     scen_path: Annotated[Path | None, typer.Option("--scen", help="MovingAI .scen file.")] = None,
     agents: Annotated[int | None, typer.Option(help="Robots from the first N rows of --scen.")] = None,
-    cost: Annotated[str, typer.Option(help="MovingAI input: unit or octile.")] = "unit",
-    corner_cutting: Annotated[bool, typer.Option(help="MovingAI input: allow cutting corners.")] = False,
-    sensing_radius: Annotated[int, typer.Option(help="MovingAI input: sensing window radius.")] = (
-        DEFAULT_SENSING_RADIUS
-    ),
-    max_steps: Annotated[int, typer.Option(help="MovingAI input: step limit.")] = DEFAULT_MAX_STEPS,
+    cost: Annotated[str | None, typer.Option(help=COST_HELP)] = None,
+    corner_cutting: Annotated[bool | None, typer.Option(help=CC_HELP)] = None,
+    sensing_radius: Annotated[int | None, typer.Option(help=SENSE_HELP)] = None,
+    max_steps: Annotated[int | None, typer.Option(help=STEPS_HELP)] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Run a scenario with a planner; report trajectories and the validator's findings."""
+    check_planner(planner)
     sc = movingai_from_options(map_path, scen_path, agents, cost, corner_cutting, sensing_radius, max_steps)
     if sc is not None and scenario is not None:
         raise MrdError("give either a SCENARIO or --map/--scen/--agents, not both")
@@ -82,7 +90,7 @@ def run_command(
             raise MrdError(
                 f"{scenario!r} names {len(found)} scenarios; `mrd run` takes one (try `mrd record`)"
             )
-        sc = found[0]
+        sc = with_overrides(found[0], cost, corner_cutting, sensing_radius, max_steps)
     result = run(sc, planner)
     summary = run_summary(result, sc.obstacles(), sc.model)
     if as_json:
