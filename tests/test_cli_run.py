@@ -93,3 +93,10 @@ def test_run_movingai_agents() -> None:
     for robot, row in zip(data["robots"], rows, strict=True):
         f = row.split("\t")
         assert robot["start"] == [int(f[4]), int(f[5])] and robot["goal"] == [int(f[6]), int(f[7])]
+
+
+def test_settings_override_a_scenario() -> None:
+    data = json.loads(mrd("run", "paper/demo", "--max-steps", "3", "--json").stdout)
+    assert data["steps"] == 3 and data["status"] == "max_steps"
+    out = mrd("run", "paper/demo", "--sensing-radius", "0")
+    assert out.returncode == 2 and "sensing_radius must be at least 1" in out.stderr
