@@ -31,6 +31,7 @@ from mrd.batch.runner import (
     write_result,
 )
 from mrd.batch.spec import SpecError, load_spec
+from mrd.errors import MrdError
 from mrd.scenario import load_scenario, movingai_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -220,9 +221,7 @@ def test_run_ids_are_stable_and_depend_on_every_input() -> None:
         run_id(sc, "mrdstar", version="9.9.9"),
     }
     assert a not in others and len(others) == 5
-    # the canonical form is pinned: changing it silently would make every old result look new
-    assert run_id(sc, "mrdstar", version="0.0.0-test") == PINNED_ID
-    # and it does not depend on the process (no hash(), no dict order)
+    # it does not depend on the process (no hash(), no dict order)
     code = (
         "from mrd.batch.runner import run_id; from mrd.scenario import load_scenario; "
         "print(run_id(load_scenario('paper/cst1-ne'), 'mrdstar'))"
@@ -237,7 +236,36 @@ def test_run_ids_are_stable_and_depend_on_every_input() -> None:
     assert out.stdout.strip() == a
 
 
-PINNED_ID = "2267675e4ae6"
+def test_run_id_follows_the_documented_recipe() -> None:
+    # docs/batch.md "Run ids": the canonical JSON is written out by hand here (sorted keys, no spaces),
+    # so that changing the recipe silently (which would make every old result look new) fails this test
+    import hashlib
+
+    import numpy as np
+
+    from mrd.scenario import RobotSpec, Scenario
+
+    sc = Scenario(
+        name="test/inline",
+        truth=np.array([[0, 1, 0], [0, 0, 2]], dtype=np.uint8),
+        robots=(RobotSpec("R1", (0, 0), (2, 0)), RobotSpec("R2", (0, 1), (1, 1))),
+        cost="octile",
+        corner_cutting=True,
+        connectivity=4,
+        sensing_radius=2,
+        max_steps=40,
+        seed=7,
+        extra={"zeta": "1", "alpha": "x"},
+    )
+    cells = hashlib.sha256(bytes([0, 1, 0, 0, 0, 2])).hexdigest()  # uint8 cells, row by row ([y, x])
+    canonical = (
+        '{"connectivity":4,"corner_cutting":true,"cost":"octile","extra":{"alpha":"x","zeta":"1"},'
+        '"max_steps":40,"mrd":"0.0.0-test","planner":"mrdstar",'
+        '"robots":[["R1",0,0,2,0],["R2",0,1,1,1]],"scenario":"test/inline","seed":7,"sensing_radius":2,'
+        f'"truth":[2,3,"{cells}"]}}'
+    )
+    want = hashlib.sha256(canonical.encode("utf-8")).hexdigest()[:12]
+    assert run_id(sc, "mrdstar", version="0.0.0-test") == want
 
 
 def test_movingai_ids_depend_on_agents(tmp_path: Path) -> None:
@@ -448,6 +476,53 @@ def test_failing_runs_are_isolated_and_reported(tmp_path: Path) -> None:
     assert sorted(p.stem for p in (out / "runs").glob("*.rrd")) == sorted(
         df.loc[["naive", "mrdstar"], "run_id"]
     )
+
+
+def test_a_run_whose_metrics_fail_after_recording_leaves_no_recording(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import mrd.batch.frames as frames
+    from mrd.batch.runner import execute
+
+    spec = write_spec(tmp_path, 'scenarios = ["paper/cst1-ne"]\nplanners = ["naive"]\ndetail = "summary"\n')
+    (task,) = plan_runs(load_spec(spec), tmp_path / "out").tasks
+    assert task.rrd is not None
+    rrd = Path(task.rrd)
+    rrd.parent.mkdir(parents=True)
+    seen: list[bool] = []
+
+    def failing_metrics(lo: Any) -> dict[str, Any]:  # an injected fault in our own metrics step
+        seen.append(rrd.is_file())
+        raise ValueError("metrics exploded")
+
+    monkeypatch.setattr(frames, "run_metrics_row", failing_metrics)
+    row = execute(task)
+    assert seen == [True]  # the recording was already renamed into place when the metrics failed
+    assert row["status"] == ERROR and row["error"] == "ValueError: metrics exploded"
+    assert row.get("rrd") is None and "failing_metrics" in row["traceback"]
+    assert not rrd.exists() and list(rrd.parent.iterdir()) == []
+
+
+def test_batch_out_naming_a_file_is_a_one_line_error(tmp_path: Path) -> None:
+    spec = write_spec(tmp_path, GOOD)
+    target = tmp_path / "taken"
+    target.write_text("not a folder")
+    for out in (target, target / "sub"):
+        for extra in ([], ["--dry-run"]) if out == target else ([],):
+            r = subprocess.run(
+                [*CLI, "batch", str(spec), "--out", str(out), "--workers", "1", *extra],
+                env=env(),
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            assert r.returncode == 2, r.stdout + r.stderr
+            lines = r.stderr.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("error: ") and str(target) in lines[0], r.stderr
+            assert "Traceback" not in r.stdout + r.stderr
+    assert target.read_text() == "not a folder"
+    with pytest.raises(MrdError, match="cannot create the output folder"):
+        run_batch(load_spec(spec), target, workers=1)
 
 
 # ---- Dask ----------------------------------------------------------------------------------------------

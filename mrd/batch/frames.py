@@ -16,7 +16,6 @@ from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from mrd.analysis import names as n
 from mrd.analysis.load import Loaded
@@ -155,16 +154,7 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
 
 def run_metrics_row(lo: Loaded) -> dict[str, Any]:
     """The run-level metrics of a one-run ``Loaded``, computed by ``mrd analyze``'s own function."""
-    from mrd.analysis.report import analyze
+    from mrd.analysis.report import _plain, analyze
 
     row = analyze(lo, solo=False).run_table.iloc[0].to_dict()
     return {k: _plain(v) for k, v in row.items()}
-
-
-def _plain(v: Any) -> Any:
-    """numpy/pandas scalars -> Python values, missing -> None (for Arrow and for comparisons)."""
-    if v is None or v is pd.NA or (isinstance(v, float) and np.isnan(v)):
-        return None
-    if isinstance(v, np.generic):
-        return v.item()
-    return v

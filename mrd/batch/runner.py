@@ -427,6 +427,13 @@ def failed_row(
     return row
 
 
+def discard_recording(task: RunTask) -> None:
+    """Remove the run's finished ``.rrd`` if there is one: a failed run leaves no recording."""
+    if task.rrd is not None:
+        with contextlib.suppress(OSError):
+            Path(task.rrd).unlink(missing_ok=True)
+
+
 def warm_up(plugins: tuple[str, ...]) -> int:
     """Import what runs need (and the plugins) before the driver starts timing this worker."""
     import mrd.analysis.deadlocks
@@ -468,8 +475,11 @@ def execute(task: RunTask) -> dict[str, Any]:
         )
         metrics = run_metrics_row(collector.tables(task.run_id, sc.connectivity, task.rrd_rel or ""))
     except RunTimeout as exc:
+        discard_recording(task)
         return failed_row(task, TIMEOUT, str(exc), None, collector.steps_done, time.perf_counter() - t0)
     except (Exception, SystemExit) as exc:  # SystemExit: a planner calling sys.exit must not stop the batch
+        # the metrics run after record_run renamed the recording into place: a failed run keeps none
+        discard_recording(task)
         tb = "".join(traceback.format_exception(exc)[-8:])
         message = f"{type(exc).__name__}: {exc}".splitlines()[0][:500]
         return failed_row(task, ERROR, message, tb, collector.steps_done, time.perf_counter() - t0)
@@ -798,10 +808,14 @@ def run_batch(
     """
     out_dir = Path(out)
     plan = plan or plan_runs(spec, out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / RESULTS_DIR).mkdir(exist_ok=True)
-    if spec.detail != "none":
-        (out_dir / RUNS_DIR).mkdir(exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / RESULTS_DIR).mkdir(exist_ok=True)
+        if spec.detail != "none":
+            (out_dir / RUNS_DIR).mkdir(exist_ok=True)
+    except OSError as exc:
+        what = "exists and is not a folder" if isinstance(exc, FileExistsError) else exc.strerror or str(exc)
+        raise MrdError(f"cannot create the output folder {exc.filename or out_dir}: {what}") from None
     _remove_leftovers(out_dir)
     statuses = read_statuses(out_dir)
     todo = [t for t in plan.tasks if t.run_id not in statuses or (retry_failed and statuses[t.run_id] != OK)]
@@ -810,6 +824,9 @@ def run_batch(
         on_start(len(plan.tasks), len(todo))
 
     def emit(row: dict[str, Any]) -> None:
+        if row["status"] != OK:  # also when the driver saw the worker die after the recording was renamed
+            with contextlib.suppress(OSError):
+                (out_dir / RUNS_DIR / f"{row['run_id']}.rrd").unlink(missing_ok=True)
         write_result(out_dir, row)
         if on_row is not None:
             on_row(row)

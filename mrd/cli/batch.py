@@ -50,6 +50,8 @@ def batch_command(
         plan = plan_runs(bs, out)
     except MrdError as exc:
         raise fail(str(exc)) from None
+    if out.exists() and not out.is_dir():
+        raise fail(f"--out {out}: exists and is not a folder")
     if dry_run:
         typer.echo(
             f"{bs.name}: {len(plan.tasks)} runs ({len(bs.planners)} planners"
@@ -116,6 +118,8 @@ def batch_command(
             )
     except MrdError as exc:
         raise fail(str(exc)) from None
+    except OSError as exc:  # the output folder cannot be written (permissions, a full disk...)
+        raise fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
     except KeyboardInterrupt:
         typer.echo(
             f"interrupted: finished runs are saved in {out}; run the same command again to resume", err=True
