@@ -11,12 +11,15 @@ that simply stand still. Definitions and defaults are in docs/analysis.md; in sh
   step of the first non-progressing move (the move at step t goes p_t -> p_{t+1}) and its length.
 * **livelock**: the joint configuration of a set of robots repeats with a period P >= 2 (2..``max_period``,
   default 8): for a robot, p_{s+P} = p_s for every s of a window whose first configuration recurs at least
-  ``min_repeats`` (default 2) times, and the robot actually moves inside it. Robots whose windows overlap
-  in time form one episode, reported once with its first step, the period of the joint configuration (lcm
-  of the members' periods) and the robots.
+  ``min_repeats`` (default 2) times, and the robot actually moves inside it. Periods are tried from 2 up;
+  a longer period is only looked for on the steps outside the windows already found (where it must
+  qualify by itself), so a long cycle that starts right after a short one is reported too. Robots whose
+  windows overlap in time form one episode, reported once with its first step, the period of the joint
+  configuration (lcm of the members' periods) and the robots.
 * **revisit**: the paper's definition made usable: a robot visits the same vertex at >= ``min_visits``
   (default 3) separate times (a visit is a maximal run of consecutive steps on the cell, so waiting is one
-  visit). Reported once per (robot, vertex) at the step the last qualifying visit begins.
+  visit). Reported once per (robot, vertex) at the step its ``min_visits``-th visit begins, with the total
+  number of visits.
 """
 
 from __future__ import annotations
@@ -30,13 +33,23 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 from mrd.analysis import names as n
-from mrd.analysis.metrics import _group_starts, _with_goals, distance_field, settings_map, sorted_steps
+from mrd.analysis.metrics import (
+    _group_starts,
+    _with_goals,
+    distance_field,
+    field_settings,
+    settings_map,
+    sorted_steps,
+)
+
+# The detector defaults (defined in the pandas-free names module, so that the CLI can show them in its
+# --help without importing pandas); re-exported here, where they belong.
+from mrd.analysis.names import DEFAULT_K as DEFAULT_K
+from mrd.analysis.names import DEFAULT_MAX_PERIOD as DEFAULT_MAX_PERIOD
+from mrd.analysis.names import DEFAULT_MIN_REPEATS as DEFAULT_MIN_REPEATS
+from mrd.analysis.names import DEFAULT_MIN_VISITS as DEFAULT_MIN_VISITS
 
 Distance = Literal["octile", "chebyshev", "geodesic"]
-DEFAULT_K = 10
-DEFAULT_MAX_PERIOD = 8
-DEFAULT_MIN_REPEATS = 2
-DEFAULT_MIN_VISITS = 3
 _EPS = 1e-9
 COLUMNS = [n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.PERIOD, n.DURATION, n.CELL_X, n.CELL_Y, n.VISITS]
 
@@ -67,8 +80,7 @@ def _distances(
     d = np.empty(len(s))
     per_run = settings_map(runs)
     for (run, gx, gy), idx in s.groupby([n.RUN, n.GOAL_X, n.GOAL_Y], sort=False).indices.items():
-        settings = per_run.get(str(run))
-        cc, conn = (settings[0], settings[1]) if settings else (False, 8)
+        cc, conn = field_settings(per_run.get(str(run)))
         field = distance_field(maps[str(run)], (int(gx), int(gy)), cc, conn)
         d[idx] = field[s[n.Y].to_numpy(np.int64)[idx], s[n.X].to_numpy(np.int64)[idx]]
     return d
@@ -129,23 +141,30 @@ def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
 
 
 def _robot_cycles(xy: npt.NDArray[np.int64], max_period: int, min_repeats: int) -> list[tuple[int, int, int]]:
-    """(period, first step, last step) of the windows in which one robot's positions cycle."""
+    """(period, first step, last step) of the windows in which one robot's positions cycle.
+
+    Periods are tried from 2 up. Steps inside a window already found (for a shorter period) are set aside:
+    for period p only the s with s .. s + p all outside such windows count, and what is left must qualify
+    by itself. A window for p that merely restates a shorter cycle (a multiple of its period) is thus not
+    reported again, while a cycle that goes on beyond it is, from the first step after it.
+    """
     found: list[tuple[int, int, int]] = []
     covered = np.zeros(len(xy), dtype=bool)
     for p in range(2, max_period + 1):
         if len(xy) <= p:
             break
         eq = np.all(xy[p:] == xy[:-p], axis=1)
-        for a, b in _runs_of(eq):
-            if b - a + 1 < (min_repeats - 1) * p + 1:
-                continue
-            end = b + p
-            if covered[a : end + 1].any():
-                continue  # already explained by a shorter period (or overlaps such a window)
-            if np.all(xy[a : a + p] == xy[a]):
-                continue  # constant: waiting, not cycling
-            found.append((p, a, end))
-            covered[a : end + 1] = True
+        for a0, b0 in _runs_of(eq):
+            # s in a0 .. b0 is usable only when none of s .. s + p is covered yet
+            hits = np.convolve(covered[a0 : b0 + p + 1], np.ones(p + 1, dtype=np.int64), mode="valid")
+            for a, b in _runs_of(hits == 0):
+                a, b = a + a0, b + a0
+                if b - a + 1 < (min_repeats - 1) * p + 1:
+                    continue
+                if np.all(xy[a : a + p] == xy[a]):
+                    continue  # constant: waiting, not cycling
+                found.append((p, a, b + p))
+                covered[a : b + p + 1] = True
     return found
 
 

@@ -109,6 +109,11 @@ def settings_map(runs: pd.DataFrame | None) -> dict[str, Settings]:
     return out
 
 
+def field_settings(settings: Settings | None) -> tuple[bool, int]:
+    """(corner_cutting, connectivity) for a run's distance fields; (False, 8) if its settings are unknown."""
+    return (settings[0], settings[1]) if settings else (False, 8)
+
+
 # ---- single-robot optimum on the true map -------------------------------------------------------------
 @lru_cache(maxsize=256)
 def _distance_field_cached(
@@ -267,8 +272,7 @@ def robot_metrics(
             run = str(out[n.RUN].iat[i])
             if run not in maps:
                 continue
-            settings = per_run.get(run)
-            cc, conn = (settings[0], settings[1]) if settings else (False, 8)
+            cc, conn = field_settings(per_run.get(run))
             field = distance_field(maps[run], (int(gx[firsts[i]]), int(gy[firsts[i]])), cc, conn)
             h, w = field.shape
             if 0 <= sx[i] < w and 0 <= sy[i] < h:

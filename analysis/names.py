@@ -66,6 +66,17 @@ VISITS = "visits"
 STALL, LIVELOCK, REVISIT = "stall", "livelock", "revisit"
 DEADLOCK_KINDS: tuple[str, ...] = (STALL, LIVELOCK, REVISIT)
 
+# detector defaults (docs/analysis.md), used as ``mrd.analysis.deadlocks.DEFAULT_*``; kept here because
+# this module imports no pandas, so ``mrd analyze --help`` can show them cheaply
+DEFAULT_K = 10
+"""stall: moves without progress."""
+DEFAULT_MAX_PERIOD = 8
+"""livelock: longest cycle looked for."""
+DEFAULT_MIN_REPEATS = 2
+"""livelock: times the first configuration of a window recurs."""
+DEFAULT_MIN_VISITS = 3
+"""revisit: separate visits of one cell."""
+
 # collisions table (one row per validator violation)
 ROBOTS_INVOLVED = "robots_involved"
 CELLS = "cells"
@@ -172,7 +183,8 @@ METRICS: tuple[Metric, ...] = (
         "robot, run",
         "count",
         "Conflict events the planner recorded (any type): per robot those in which it is the higher or "
-        "the lower robot, per run all of them; conflicts_<type> (CST1..CST5, crowding, adjacent) per type.",
+        "the lower robot, per run all of them; conflicts_<type> per type "
+        f"({', '.join(CONFLICT_KINDS)}).",
     ),
     Metric(ROBOTS, "run", "count", "Robots in the run."),
     Metric(STEPS_TAKEN, "run", "steps", "T: the number of recorded steps (trajectories hold T + 1 cells)."),

@@ -21,6 +21,7 @@ from mrd.analysis import metrics as m
 from mrd.analysis import names as n
 from mrd.analysis.load import Loaded, RecordingError, _load_batch, _Raw, combine, run_keys
 
+from mrd.errors import MrdError
 from mrd.events import CONFLICT_KINDS
 from mrd.validate import VIOLATION_KINDS
 
@@ -389,19 +390,44 @@ def select_planner(an: Analysis, planner: str) -> Analysis:
     )
 
 
+def _one_run_per_key(x: Analysis, name: str) -> None:
+    """A side of a comparison must hold one planner and one run per (scenario, seed); MrdError if not."""
+    rt = x.run_table
+    if rt.empty:
+        return
+    planners = sorted(rt[n.PLANNER].astype(str).unique())
+    if len(planners) > 1:
+        raise MrdError(
+            f"{name} holds runs of {len(planners)} planners ({', '.join(planners)}): a comparison needs "
+            "one planner per side; to compare two planners recorded into one folder, use "
+            "`mrd compare DIR --planners A,B`"
+        )
+    dup = rt[rt.duplicated([n.SCENARIO, n.SEED], keep=False)]
+    if not dup.empty:
+        counts = dup.groupby([n.SCENARIO, n.SEED], sort=True).size()
+        (scenario, seed), k = next(iter(counts.items()))
+        more = f" (and {len(counts) - 1} more scenario and seed pairs)" if len(counts) > 1 else ""
+        raise MrdError(
+            f"{name} holds {k} runs of scenario {scenario} seed {seed}{more}: a comparison needs one run "
+            "per scenario and seed on each side (keep runs of different settings in different folders)"
+        )
+
+
 def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> dict[str, pd.DataFrame]:
     """Two sets of runs side by side on the scenarios (and seeds) both contain.
 
     ``length`` and ``deviation``: one row per scenario and robot id, one column per side (Tables 3 and 4
     of the paper); ``runs``: success, makespan, collisions and deadlocks per scenario and side. Scenarios
-    present on one side only are listed in ``unmatched``.
+    present on one side only are listed in ``unmatched``. Each side must hold one planner and at most one
+    run per (scenario, seed), else ``MrdError`` (``select_planner`` picks one planner's runs).
     """
+    for x, name in ((a, names[0]), (b, names[1])):
+        _one_run_per_key(x, name)
     la, lb = _labels(a, b, names)
     key = [n.SCENARIO, n.SEED]
 
     def robots(x: Analysis) -> pd.DataFrame:
-        r = x.robot_table.merge(x.run_table[[n.RUN, *key]], on=n.RUN)
-        return r.drop_duplicates([*key, n.ROBOT_ID])
+        return x.robot_table.merge(x.run_table[[n.RUN, *key]], on=n.RUN)
 
     ra, rb = robots(a), robots(b)
     both = ra.merge(rb, on=[*key, n.ROBOT_ID], suffixes=("_a", "_b"))
@@ -422,8 +448,8 @@ def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> di
         n.LIVELOCKS,
         n.REVISITS,
     ]
-    ta = a.run_table.drop_duplicates(key)[[*key, *cols]]
-    tb = b.run_table.drop_duplicates(key)[[*key, *cols]]
+    ta = a.run_table[[*key, *cols]]
+    tb = b.run_table[[*key, *cols]]
     common = ta[key].merge(tb[key], on=key)
     sides = [t.merge(common, on=key).assign(planner=label) for t, label in ((ta, la), (tb, lb))]
     runs = pd.concat([sd.assign(_side=i) for i, sd in enumerate(sides)], ignore_index=True)

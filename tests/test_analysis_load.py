@@ -255,3 +255,58 @@ def test_cli_compare_shows_both_planners(recorded, tmp_path: Path) -> None:
     r = runner.invoke(app, ["compare", str(a), str(b), "--format", "json"])
     doc = json.loads(r.stdout)
     assert {row["robot"] for row in doc["length"]} == {"R1", "R2"}
+
+
+def test_compare_refuses_a_side_with_several_planners_or_repeated_runs(recorded, tmp_path: Path) -> None:
+    from mrd.analysis.report import compare
+
+    from mrd.errors import MrdError
+
+    root, _ = recorded
+    both = analyze_files(sorted(root.glob("*.rrd")))  # mrdstar and naive runs
+    one = analyze_files([root / "paper_cst1-ne-mrdstar.rrd"])
+    with pytest.raises(MrdError, match=r"all holds runs of 2 planners \(mrdstar, naive\).*--planners A,B"):
+        compare(both, one, names=("all", "one"))
+    with pytest.raises(MrdError, match=r"all holds runs of 2 planners"):
+        compare(one, both, names=("one", "all"))
+    # the same recording twice: one planner, but two runs of one scenario and seed
+    twice = tmp_path / "twice"
+    twice.mkdir()
+    for stem in ("a", "b"):
+        shutil.copy(root / "paper_cst1-ne-naive.rrd", twice / f"{stem}.rrd")
+    dup = analyze_files(sorted(twice.glob("*.rrd")))
+    seed = load_scenario("paper/cst1-ne").seed
+    with pytest.raises(MrdError, match=rf"twice holds 2 runs of scenario paper/cst1-ne seed {seed}:"):
+        compare(one, dup, names=("one", "twice"))
+    # the command line: one line, exit 2, pointing to --planners
+    r = runner.invoke(app, ["compare", str(root), str(twice)])
+    assert r.exit_code == 2
+    assert r.stderr.startswith("error: ") and len(r.stderr.strip().splitlines()) == 1
+    assert "--planners A,B" in r.stderr and "Traceback" not in r.stderr + r.stdout
+
+
+@pytest.mark.parametrize("command", ["analyze", "compare"])
+def test_cli_out_naming_a_file_is_a_one_line_error(recorded, tmp_path: Path, command: str) -> None:
+    import subprocess
+    import sys
+
+    root, _ = recorded
+    a, b = tmp_path / "a", tmp_path / "b"
+    for folder, planner in ((a, "mrdstar"), (b, "naive")):
+        folder.mkdir()
+        shutil.copy(root / f"paper_cst1-ne-{planner}.rrd", folder)
+    target = tmp_path / "taken.txt"
+    target.write_text("not a folder")
+    args = [str(a)] if command == "analyze" else [str(a), str(b)]
+    for out in (target, target / "sub"):  # the folder itself, or a parent of it, is a file
+        r = subprocess.run(
+            [sys.executable, "-c", "from mrd.cli import main; main()", command, *args, "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and str(target) in lines[0], r.stderr
+        assert "Traceback" not in r.stderr + r.stdout
+    assert target.read_text() == "not a folder"

@@ -136,6 +136,25 @@ def test_livelock_needs_two_recurrences() -> None:
     assert len(dl.livelocks(s[0], min_repeats=1)) == 1
 
 
+def test_a_long_cycle_starting_where_a_short_one_ends_is_its_own_episode() -> None:
+    # A B A B A C D A C D A C D A  (A=(1,1), B=(2,1), C=(1,2), D=(2,2)), steps 0..13, goal out of reach.
+    # period 2: p_{s+2} = p_s for s = 0, 1, 2 only (p_5 = C != p_3 = B): window steps 0..4.
+    # period 3: p_{s+3} = p_s for s = 4..10, but step 4 lies in the period-2 window, so only s = 5..10
+    #   count (s .. s+3 outside it): 6 >= (2 - 1) * 3 + 1, window steps 5..13.
+    # periods 4..8 hold for single steps at most (p_4 = p_0, p_7 = p_2 ...), never 5 in a row;
+    # period 6 (twice 3) holds for s = 4..7, all inside the period-3 window: not reported again.
+    # The windows touch but do not overlap (5 > 4): two episodes.
+    a, b, c, d = (1, 1), (2, 1), (1, 2), (2, 2)
+    traj = [a, b, a, b, a, c, d, a, c, d, a, c, d, a]
+    steps = scene("long-after-short", [traj], [(6, 4)])[0]
+    live = dl.livelocks(steps)
+    got = [
+        (int(r[n.STEP]), tuple(r[n.ROBOTS_INVOLVED]), int(r[n.PERIOD]), int(r[n.DURATION]))
+        for r in live.to_dict("records")
+    ]
+    assert got == [(0, (0,), 2, 4), (5, (0,), 3, 8)]
+
+
 def stall_scene():
     # R1: (0,1) -> (1,1), waits there for 11 steps (p_1..p_12), then (2,1), (3,1), (4,1) = goal at step 15
     r1 = [(0, 1)] + [(1, 1)] * 12 + [(2, 1), (3, 1), (4, 1)]

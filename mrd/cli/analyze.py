@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Annotated, cast
 
 import typer
 
+# names imports no pandas (only the detector defaults are needed here; the rest is imported lazily)
+from mrd.analysis import names as _names
 from mrd.cli import app, fail
 from mrd.errors import MrdError
 
@@ -97,7 +99,22 @@ def _run_analysis(paths: list[Path], options: Options | None = None, workers: in
     return analysis
 
 
+def _check_out(out: Path | None) -> None:
+    """A user error, before any work, when ``--out`` names something that is not a folder."""
+    if out is not None and out.exists() and not out.is_dir():
+        raise fail(f"--out {out}: exists and is not a folder")
+
+
 def _write_tables(tables: dict[str, pd.DataFrame], out: Path, fmt: Format) -> list[Path]:
+    try:
+        return _write_tables_into(tables, out, fmt)
+    except OSError as exc:  # a file where a folder should be, permissions, a full disk...
+        where = Path(exc.filename) if exc.filename else out
+        why = "exists and is not a folder" if isinstance(exc, FileExistsError) else exc.strerror or str(exc)
+        raise fail(f"--out {out}: {why}" if where == out else f"--out {out}: {where}: {why}") from None
+
+
+def _write_tables_into(tables: dict[str, pd.DataFrame], out: Path, fmt: Format) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, df in tables.items():
@@ -135,7 +152,7 @@ def analyze_command(
     ] = Format.table,
     stall_k: Annotated[
         int, typer.Option("--stall-k", min=1, help="Moves without progress that make a stall.")
-    ] = 10,
+    ] = _names.DEFAULT_K,
     stall_distance: Annotated[
         str,
         typer.Option(
@@ -144,11 +161,11 @@ def analyze_command(
     ] = "octile",
     max_period: Annotated[
         int, typer.Option("--max-period", min=2, help="Longest livelock cycle looked for.")
-    ] = 8,
+    ] = _names.DEFAULT_MAX_PERIOD,
     min_visits: Annotated[
         int,
         typer.Option("--min-visits", min=2, help="Separate visits of one cell that make a revisit deadlock."),
-    ] = 3,
+    ] = _names.DEFAULT_MIN_VISITS,
     workers: Annotated[
         int | None, typer.Option("--workers", min=1, help="Worker processes (default: auto).")
     ] = None,
@@ -160,6 +177,7 @@ def analyze_command(
         raise fail(f"--stall-distance must be octile, chebyshev or geodesic, not {stall_distance!r}")
     if fmt == Format.parquet and out is None:
         raise fail("--format parquet needs --out DIR")
+    _check_out(out)
     options = Options(
         k=stall_k, distance=cast("Distance", stall_distance), max_period=max_period, min_visits=min_visits
     )
@@ -202,6 +220,7 @@ def compare_command(
 
     if fmt == Format.parquet and out is None:
         raise fail("--format parquet needs --out DIR")
+    _check_out(out)
     if planners is not None:
         from mrd.analysis.report import select_planner
 
@@ -229,7 +248,10 @@ def compare_command(
         b = _run_analysis([dir_b])
         names = (dir_a.name or str(dir_a), dir_b.name or str(dir_b))
         where = f"{dir_a} and {dir_b}"
-    tables = compare(a, b, names=names)
+    try:
+        tables = compare(a, b, names=names)
+    except MrdError as exc:  # a side with several planners, or several runs of one scenario and seed
+        raise fail(str(exc)) from None
     if all(tables[k].empty for k in ("length", "runs")):
         raise fail(f"{where}: no scenario (and seed) in common")
     if out is not None:
@@ -273,6 +295,7 @@ def plot_command(
     """Draw a run's trajectories (like the paper's Figs. 43-54) or a metric across runs."""
     from mrd.analysis import plot as pl
     from mrd.analysis.load import RecordingError, load_run
+    from mrd.analysis.metrics import trajectories
 
     if not path.exists():
         raise fail(f"{path}: no such file or directory")
@@ -285,8 +308,7 @@ def plot_command(
                 run = load_run(path)
             except RecordingError as exc:
                 raise fail(str(exc)) from None
-            s = run.steps.sort_values(["robot", "step"])
-            trajs = [g[["x", "y"]].to_numpy() for _, g in s.groupby("robot", sort=True)]
+            trajs = trajectories(run.steps).get(run.run, [])
             goals = list(zip(run.robots["goal_x"].tolist(), run.robots["goal_y"].tolist(), strict=True))
             i = run.info
             title = (
