@@ -280,13 +280,19 @@ def test_unsolvable_instance_ends_stuck_with_the_reason(planner: str) -> None:
 @needs_pymapf
 @needs_bench
 @pytest.mark.parametrize("planner", PEERS)
-def test_time_limit_ends_the_run_stuck(planner: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    import mrd.peers.pymapf_adapter as adapter
+def test_time_limit_ends_the_run_stuck(planner: str) -> None:
+    from mrd.peers import PymapfPlanner
+    from mrd.robot import ACTIVE, STOPPED
 
-    monkeypatch.setattr(adapter, "DEFAULT_TIME_LIMIT", 0.0)
-    result = run(scene("movingai-10"), planner)
-    assert result.end.status == "stuck" and result.end.steps == 1
-    assert {rs.wait_reason for rs in result.steps[0].robots} == {"solver_timeout"}
+    p = PymapfPlanner(scene("movingai-10"), planner, time_limit=0.0)
+    assert p.solve_info.status == "solver_timeout" and p.run_extra["peer_status"] == "solver_timeout"
+    # the step loop of mrd.simulate.iter_run: every robot waits once with the reason, then is stopped
+    record = p.decide(0)
+    p.apply(record)
+    assert {rs.wait_reason for rs in record.robots} == {"solver_timeout"}
+    assert {rs.action for rs in record.robots} == {"wait"}
+    assert not any(r.status == ACTIVE for r in p.robots)  # so the run ends after 1 step, stuck
+    assert {r.status for r in p.robots} == {STOPPED}
 
 
 @needs_pymapf

@@ -336,7 +336,7 @@ class PymapfPlanner(GridPlanner):
 
     @property
     def run_extra(self) -> dict[str, str]:
-        """What a RunStart.extra could carry about the solve (iter_run does not ask planners yet)."""
+        """The solve as flat strings: ``mrd.simulate.iter_run`` merges them into ``RunStart.extra``."""
         return self.solve_info.as_extra()
 
     def decide(self, step: int) -> StepRecord:
