@@ -106,6 +106,21 @@ def _schema() -> Any:
     return pa.schema(cols)
 
 
+METRIC_COLUMNS: tuple[str, ...] = (
+    "success",
+    "steps",
+    "makespan",
+    "sum_of_costs",
+    "sum_of_lengths",
+    "collisions",
+    *_COLLISION_COLS,
+    "conflicts",
+    "stalls",
+    "livelocks",
+    "revisits",
+)
+"""Result columns copied from ``mrd analyze``'s run metrics."""
+
 RESULT_COLUMNS: tuple[str, ...] = (
     "run_id",
     "scenario",
@@ -125,17 +140,7 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "detail",
     "status",
     "outcome",
-    "success",
-    "steps",
-    "makespan",
-    "sum_of_costs",
-    "sum_of_lengths",
-    "collisions",
-    *_COLLISION_COLS,
-    "conflicts",
-    "stalls",
-    "livelocks",
-    "revisits",
+    *METRIC_COLUMNS,
     "deadlocks",
     "error",
     "traceback",
@@ -486,19 +491,7 @@ def execute(task: RunTask) -> dict[str, Any]:
     row = _base_row(task)
     assert collector.end is not None
     row.update(status=OK, outcome=collector.end.status, rrd=task.rrd_rel)
-    for c in (
-        "success",
-        "steps",
-        "makespan",
-        "sum_of_costs",
-        "sum_of_lengths",
-        "collisions",
-        *_COLLISION_COLS,
-        "conflicts",
-        "stalls",
-        "livelocks",
-        "revisits",
-    ):
+    for c in METRIC_COLUMNS:
         row[c] = metrics.get(c)
     row["deadlocks"] = sum(int(row[c] or 0) for c in ("stalls", "livelocks", "revisits"))
     return _stamp(row, t0)
