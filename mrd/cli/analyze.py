@@ -290,7 +290,15 @@ def plot_command(
             help="Image size in pixels, WIDTHxHEIGHT (default 800x800 for a run, 900x600 for a metric).",
         ),
     ] = None,
-    dpi: Annotated[int, typer.Option("--dpi", min=20, max=600)] = 100,
+    dpi: Annotated[
+        int,
+        typer.Option(
+            "--dpi",
+            min=20,
+            max=600,
+            help="Dots per inch: --size is in pixels, so this sets text and line size.",
+        ),
+    ] = 100,
 ) -> None:
     """Draw a run's trajectories (like the paper's Figs. 43-54) or a metric across runs."""
     from mrd.analysis import plot as pl
