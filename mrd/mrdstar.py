@@ -84,31 +84,41 @@ class MRDStarLite(GridPlanner):
     def _template_cells(template: AuvTemplate, other: RobotAgent, other_next: Cell) -> tuple[Cell, ...]:
         return template.cells(other.pos, other_next, other.moving_heading(other_next))
 
-    def _avoid_crossings(self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent]) -> None:
-        """mrd's extension: no diagonal move across a higher-priority robot's diagonal move."""
+    def _avoid_crossings(self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent]) -> bool:
+        """mrd's extension: no diagonal move across a higher-priority robot's diagonal move.
+
+        Returns whether it moved the next cell (which then needs the collision re-check again).
+        """
+        moved = False
         for _ in range(8):  # each round removes one of at most 8 moves
             me_n = me.next_cell()
             if me_n == me.pos:
-                return
+                return moved
             for j in range(i):
                 other = self.robots[j]
                 if crossing(other.pos, other.next_cell(), me.pos, me_n):
                     self._apply(me, other, "crossing", "cell", (me_n,), step, j, i, out)
                     me.dstar.update()
+                    moved = True
                     break
             else:
-                return
+                return moved
+        return moved
 
     def _settle(self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], changed: bool) -> None:
         """The re-check and crossing extensions (docs/decisions.md) after a pass that may have moved the
-        next cell: repeat the higher-priority pass while the next cell keeps changing (at most
-        ``MAX_PASSES`` passes in all), then remove crossings."""
+        next cell: repeat the higher-priority pass while the next cell keeps changing, remove crossings,
+        and re-check again if that moved the next cell; at most ``MAX_PASSES`` passes in all."""
         passes = 1
-        while self.recheck and changed and passes < MAX_PASSES:
-            changed = self._against_higher(me, i, step, out, first_pass=False)
-            passes += 1
-        if self.avoid_crossings:
-            self._avoid_crossings(me, i, step, out)
+        while True:
+            while self.recheck and changed and passes < MAX_PASSES:
+                changed = self._against_higher(me, i, step, out, first_pass=False)
+                passes += 1
+            if not (self.avoid_crossings and self._avoid_crossings(me, i, step, out)):
+                return
+            changed = True  # a crossing AUV moved the next cell into unchecked territory
+            if not self.recheck or passes >= MAX_PASSES:
+                return
 
     def _against_higher(
         self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], first_pass: bool

@@ -6,11 +6,12 @@ from __future__ import annotations
 from itertools import pairwise
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mrd.moves import DIRECTION_NAMES, direction_of
 from mrd.mrdstar import MRDStarLite
-from mrd.scenario import list_scenarios, load_scenario, movingai_scenario
+from mrd.scenario import RobotSpec, Scenario, list_scenarios, load_scenario, movingai_scenario
 from mrd.simulate import PLANNERS, run
 from mrd.validate import validate
 from tests.oracle import dijkstra_cost
@@ -139,3 +140,20 @@ def test_recheck_closes_the_single_pass_gap_on_movingai(monkeypatch: pytest.Monk
     report = validate(ours.trajectories, sc.obstacles(), sc.model)
     assert report.collisions() == 0, report.violations
     assert ours.end.status == "solved"
+
+
+def test_crossing_avoidance_is_rechecked_for_collisions() -> None:
+    """Found by hypothesis: R4's crossing AUV (against R2) turned it into R1's next cell (0, 5); the
+    collision rules must be checked again after a crossing moved the next cell."""
+    rows = [".....", ".....", ".@.@.", ".....", "@...@", ".....", ".....", "..@..", "@.@.."]
+    truth = np.array([[1 if ch == "@" else 0 for ch in r] for r in rows], dtype=np.uint8)
+    robots = (
+        RobotSpec("R1", (0, 6), (1, 1)),
+        RobotSpec("R2", (1, 5), (2, 2)),
+        RobotSpec("R3", (4, 2), (4, 3)),
+        RobotSpec("R4", (1, 4), (3, 8)),
+    )
+    sc = Scenario(name="t", truth=truth, robots=robots, corner_cutting=True, sensing_radius=1, max_steps=60)
+    result = run(sc)
+    report = validate(result.trajectories, sc.obstacles(), sc.model)
+    assert report.collisions() == 0, report.violations
