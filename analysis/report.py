@@ -233,21 +233,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
                 {
                     "id": ids.get(rr[n.ROBOT], str(rr[n.ROBOT])),
                     "index": _plain(rr[n.ROBOT]),
-                    **{
-                        c: _plain(rr[c])
-                        for c in (
-                            n.REACHED,
-                            n.ARRIVAL_STEP,
-                            n.MOVES,
-                            n.WAITS,
-                            n.LENGTH,
-                            n.DEVIATION,
-                            n.SOLO_LENGTH,
-                            n.DEVIATION_VS_SOLO,
-                            n.REPLANS,
-                            n.CONFLICTS,
-                        )
-                    },
+                    **{c: _plain(rr[c]) for c in ROBOT_JSON_COLS},
                 }
             )
         deadlocks = []
@@ -332,6 +318,12 @@ ROBOT_SUMMARY_COLS = [
     n.REPLANS,
     n.CONFLICTS,
 ]
+ROBOT_JSON_COLS = [
+    c2
+    for c in ROBOT_SUMMARY_COLS[1:]  # the id is written separately
+    for c2 in ((n.SOLO_LENGTH, c) if c == n.DEVIATION_VS_SOLO else (c,))
+]
+"""Per-robot fields of ``mrd analyze --format json``: the summary columns plus the solo optimum."""
 
 
 def _fmt(df: pd.DataFrame) -> str:
