@@ -62,6 +62,38 @@ class ConflictEvent:
     """The AUV cells added for ``target`` (after dropping its own cell and off-map cells)."""
 
 
+EscapeAction: TypeAlias = Literal["start", "replan", "done", "failed", "guard"]
+ESCAPE_ACTIONS: tuple[EscapeAction, ...] = ("start", "replan", "done", "failed", "guard")
+
+
+@dataclass(frozen=True)
+class EscapeEvent:
+    """What ``mrdstar``'s escape layer did this step (docs/decisions.md, "Escape from deadlocks").
+
+    * ``start``: ``trigger`` made no progress for the stall window; ``group`` now follows a joint plan of
+      ``plan_steps`` steps that brings every robot of it to its goal.
+    * ``replan``: the plan was blocked (``cause`` ``blocked`` by robot ``trigger``, who joins the group,
+      or ``discovered`` obstacles) and was made again for ``group``.
+    * ``done``: every robot of ``group`` is at its goal; they are parked again.
+    * ``failed``: no joint plan was found within the budget; the robots go on with MR-D* Lite.
+    * ``guard``: the final collision check made robot ``trigger`` wait (a bug guard: never expected).
+    """
+
+    step: int
+    action: EscapeAction
+    trigger: int
+    """The robot that stalled (start), blocked the plan (replan), or was held (guard); -1 if none."""
+    cause: str
+    """start: ``cycle`` (the wait-for chain closes), ``parked`` (it ends at a robot that does not plan),
+    ``wait`` (the robot waited throughout the window) or ``livelock`` (it moved without progress);
+    replan: ``blocked`` or ``discovered``; done/failed/guard: a short reason."""
+    chain: tuple[int, ...] = ()
+    """The wait-for chain from ``trigger``: each robot waits for the next (AUVs it produced, or its cell
+    on the path); a cycle repeats its first robot at the end."""
+    group: tuple[int, ...] = ()
+    plan_steps: int = 0
+
+
 @dataclass(frozen=True)
 class DStarKeys:
     """D* Lite bookkeeping of one robot after its UpdatePath this step (for recording)."""
@@ -105,6 +137,7 @@ class StepRecord:
     step: int
     robots: tuple[RobotStep, ...]
     conflicts: tuple[ConflictEvent, ...] = ()
+    escapes: tuple[EscapeEvent, ...] = ()
 
 
 @dataclass(frozen=True)

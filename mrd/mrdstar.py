@@ -41,7 +41,8 @@ import time
 
 from mrd.auv import PAPER_READING, AuvTemplate, TemplateSet
 from mrd.conflicts import adjacent, classify, crossing, cst2
-from mrd.events import ConflictEvent, ConflictKind, StepRecord
+from mrd.escape import STALL_STEPS, EscapeLayer, first_collision
+from mrd.events import ConflictEvent, ConflictKind, EscapeEvent, StepRecord
 from mrd.grid import Cell
 from mrd.planner_base import GridPlanner, StepReport
 from mrd.robot import ACTIVE, STOPPED, RobotAgent
@@ -62,12 +63,15 @@ class MRDStarLite(GridPlanner):
         avoid_crossings: bool = True,
         parked_as_obstacles: bool = True,
         recheck: bool = True,
+        escape: bool = True,
+        escape_after: int = STALL_STEPS,
     ) -> None:
         super().__init__(scenario, capture_fields)
         self.templates = templates
         self.avoid_crossings = avoid_crossings
         self.parked_as_obstacles = parked_as_obstacles
         self.recheck = recheck
+        self.escaper = EscapeLayer(self.robots, scenario, escape_after) if escape else None
 
     @staticmethod
     def _apply(
@@ -84,7 +88,9 @@ class MRDStarLite(GridPlanner):
     def _template_cells(template: AuvTemplate, other: RobotAgent, other_next: Cell) -> tuple[Cell, ...]:
         return template.cells(other.pos, other_next, other.moving_heading(other_next))
 
-    def _avoid_crossings(self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent]) -> bool:
+    def _avoid_crossings(
+        self, me: RobotAgent, higher: list[RobotAgent], step: int, out: list[ConflictEvent]
+    ) -> bool:
         """mrd's extension: no diagonal move across a higher-priority robot's diagonal move.
 
         Returns whether it moved the next cell (which then needs the collision re-check again).
@@ -94,10 +100,9 @@ class MRDStarLite(GridPlanner):
             me_n = me.next_cell()
             if me_n == me.pos:
                 return moved
-            for j in range(i):
-                other = self.robots[j]
+            for other in higher:
                 if crossing(other.pos, other.next_cell(), me.pos, me_n):
-                    self._apply(me, other, "crossing", "cell", (me_n,), step, j, i, out)
+                    self._apply(me, other, "crossing", "cell", (me_n,), step, other.index, me.index, out)
                     me.dstar.update()
                     moved = True
                     break
@@ -105,36 +110,42 @@ class MRDStarLite(GridPlanner):
                 return moved
         return moved
 
-    def _settle(self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], changed: bool) -> None:
+    def _settle(
+        self, me: RobotAgent, higher: list[RobotAgent], step: int, out: list[ConflictEvent], changed: bool
+    ) -> None:
         """The re-check and crossing extensions (docs/decisions.md) after a pass that may have moved the
         next cell: repeat the higher-priority pass while the next cell keeps changing, remove crossings,
         and re-check again if that moved the next cell; at most ``MAX_PASSES`` passes in all."""
         passes = 1
         while True:
             while self.recheck and changed and passes < MAX_PASSES:
-                changed = self._against_higher(me, i, step, out, first_pass=False)
+                changed = self._against_higher(me, higher, step, out, first_pass=False)
                 passes += 1
-            if not (self.avoid_crossings and self._avoid_crossings(me, i, step, out)):
+            if not (self.avoid_crossings and self._avoid_crossings(me, higher, step, out)):
                 return
             changed = True  # a crossing AUV moved the next cell into unchecked territory
             if not self.recheck or passes >= MAX_PASSES:
                 return
 
+    def _parked(self, other: RobotAgent) -> bool:
+        """Parked robots get no conflict types (docs/decisions.md); a robot the escape layer moves is
+        not parked, even when it stands on its goal."""
+        return self.parked_as_obstacles and other.status != ACTIVE and other.forced is None
+
     def _against_higher(
-        self, me: RobotAgent, i: int, step: int, out: list[ConflictEvent], first_pass: bool
+        self, me: RobotAgent, higher: list[RobotAgent], step: int, out: list[ConflictEvent], first_pass: bool
     ) -> bool:
-        """One pass of lines 33-46 for robot ``me`` (index i); True if its next cell changed during it.
+        """One pass of lines 33-46 for robot ``me``; True if its next cell changed during it.
 
         Later passes (the ``recheck`` extension) skip the crowding rule and log a conflict only when it
         adds new AUV cells.
         """
         t_tpl = self.templates
         changed = False
-        for j in range(i):
-            other = self.robots[j]
+        for other in higher:
+            j, i = other.index, me.index
             me_n, o_n = me.next_cell(), other.next_cell()  # lines 34-35
-            parked = self.parked_as_obstacles and other.status != ACTIVE
-            kind = None if parked else classify(other.pos, o_n, me.pos, me_n)
+            kind = None if self._parked(other) else classify(other.pos, o_n, me.pos, me_n)
             if kind == "crowding" and not first_pass:
                 kind = None  # a precaution, not a collision: re-applying it breaks the CST1 cue (Fig. 33)
             rule: tuple[str, tuple[Cell, ...]] | None = None
@@ -159,8 +170,15 @@ class MRDStarLite(GridPlanner):
         robots = self.robots
         t_tpl = self.templates
         conflicts: list[ConflictEvent] = []
+        escapes: list[EscapeEvent] = []
         reports: dict[int, StepReport] = {}
-        for i, me in enumerate(robots):
+        fixed: list[RobotAgent] = []
+        if self.escaper is not None:
+            for i, found in self.escaper.prepare(step, escapes).items():
+                reports[i] = (found, 0.0, 0)
+            fixed = [r for r in robots if r.forced is not None]
+        planning = [r for r in robots if r.forced is None]
+        for pos, me in enumerate(planning):
             if me.status != ACTIVE:
                 continue
             t0 = time.perf_counter()
@@ -170,16 +188,18 @@ class MRDStarLite(GridPlanner):
             me.dstar.update()
             if not me.dstar.has_path:
                 me.status = STOPPED
-                reports[i] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
+                reports[me.index] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
                 continue
-            changed = self._against_higher(me, i, step, conflicts, first_pass=True)  # lines 33-46
-            self._settle(me, i, step, conflicts, changed)
+            if self.escaper is not None:
+                self.escaper.note_distance(me.index, me.dstar.path_cost, bool(discovered))
+            higher = fixed + planning[:pos]  # the escape group first, then Fig. 40's order
+            changed = self._against_higher(me, higher, step, conflicts, first_pass=True)  # lines 33-46
+            self._settle(me, higher, step, conflicts, changed)
             before_lower = me.next_cell()
-            for j in range(i + 1, len(robots)):  # lines 47-55: against lower-priority robots
-                other = robots[j]
+            for other in planning[pos + 1 :]:  # lines 47-55: against lower-priority robots
                 me_n, o_n = me.next_cell(), other.next_cell()
-                parked = self.parked_as_obstacles and other.status != ACTIVE
-                if not parked and cst2(me.pos, me_n, other.pos, o_n):
+                i, j = me.index, other.index
+                if not self._parked(other) and cst2(me.pos, me_n, other.pos, o_n):
                     cells = self._template_cells(t_tpl.auvt1, other, o_n)
                     self._apply(me, other, "CST2", "AUVT1", cells, step, i, j, conflicts)
                 elif adjacent(me.pos, other.pos):
@@ -188,6 +208,32 @@ class MRDStarLite(GridPlanner):
             if me.next_cell() != before_lower:
                 # the lower-priority rules moved the next cell: check it against the higher ones again.
                 # Every adjacent lower robot's cell is an AUV by now, so no lower rule can be undone.
-                self._settle(me, i, step, conflicts, True)
-            reports[i] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
-        return self.finish_step(step, reports, conflicts, wait_reason="no_path_auv")
+                self._settle(me, higher, step, conflicts, True)
+            reports[me.index] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
+        if self.escaper is not None:
+            self._guard(step, escapes)
+        return self.finish_step(step, reports, conflicts, wait_reason="no_path_auv", escapes=escapes)
+
+    def _guard(self, step: int, escapes: list[EscapeEvent]) -> None:
+        """The last check before moving (escape layer only): a robot whose move would collide waits.
+
+        Nothing in the rules above should let one through; if one does, it is held and logged rather
+        than moved into a collision. Waiting is always safe: no robot enters a cell another stands on
+        unless both are in the escape group."""
+        while True:
+            hit = first_collision([(r.pos, r.next_cell()) for r in self.robots])
+            if hit is None:
+                return
+            i, j = hit
+            movers = [k for k in (j, i) if self.robots[k].next_cell() != self.robots[k].pos]
+            if not movers:
+                return  # both stay: they already share a cell (duplicate starts); holding cannot help
+            k = next((m for m in movers if self.robots[m].forced is None), movers[0])
+            self.robots[k].forced = self.robots[k].pos
+            escapes.append(EscapeEvent(step, "guard", k, f"collision with R{i if k == j else j}", (), (i, j)))
+
+    def apply(self, record: StepRecord) -> None:
+        before = [r.pos for r in self.robots]
+        super().apply(record)
+        if self.escaper is not None:
+            self.escaper.after_apply(before)

@@ -7,8 +7,9 @@ chosen next cell); ``apply(record)`` then moves all robots at once (synchronous 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 
-from mrd.events import ConflictEvent, RobotStep, StepRecord
+from mrd.events import ConflictEvent, EscapeEvent, RobotStep, StepRecord
 from mrd.grid import Cell
 from mrd.robot import ACTIVE, AT_GOAL, STOPPED, RobotAgent
 from mrd.scenario import Scenario
@@ -34,13 +35,21 @@ class GridPlanner(ABC):
         """Plan one step for every robot; robots do not move until ``apply``."""
 
     def finish_step(
-        self, step: int, reports: dict[int, StepReport], conflicts: list[ConflictEvent], wait_reason: str
+        self,
+        step: int,
+        reports: dict[int, StepReport],
+        conflicts: list[ConflictEvent],
+        wait_reason: str,
+        escapes: Sequence[EscapeEvent] = (),
     ) -> StepRecord:
         out = []
         for r in self.robots:
             discovered, seconds, expansions = reports.get(r.index, ((), 0.0, 0))
             nxt = r.next_move()
-            if r.status == AT_GOAL:
+            if r.forced is not None:  # moved by mrdstar's escape layer (or held by its guard)
+                action, target = ("move", r.forced) if r.forced != r.pos else ("wait", r.pos)
+                reason = "" if action == "move" else "escape"
+            elif r.status == AT_GOAL:
                 action, target, reason = "at_goal", r.pos, ""
             elif r.status == STOPPED:
                 action, target, reason = "stopped", r.pos, ""
@@ -48,7 +57,13 @@ class GridPlanner(ABC):
                 action, target, reason = "wait", r.pos, wait_reason
             else:
                 action, target, reason = "move", nxt[0], ""
-            path = tuple(r.dstar.path(r.heading, PATH_CAP)) if r.status == ACTIVE else (r.pos,)
+            path: tuple[Cell, ...]
+            if r.forced is not None:
+                path = (r.pos, r.forced) if r.forced != r.pos else (r.pos,)
+            elif r.status == ACTIVE:
+                path = tuple(r.dstar.path(r.heading, PATH_CAP))
+            else:
+                path = (r.pos,)
             out.append(
                 RobotStep(
                     robot=r.index,
@@ -66,7 +81,7 @@ class GridPlanner(ABC):
                     rhs_field=r.dstar.rhs_field() if self.capture_fields else None,
                 )
             )
-        return StepRecord(step, tuple(out), tuple(conflicts))
+        return StepRecord(step, tuple(out), tuple(conflicts), tuple(escapes))
 
     def apply(self, record: StepRecord) -> None:
         for r, rs in zip(self.robots, record.robots, strict=True):

@@ -34,6 +34,9 @@ class RobotAgent:
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
         self.status = AT_GOAL if spec.start == spec.goal else ACTIVE
+        self.forced: Cell | None = None
+        """Set by mrdstar's escape layer: the next cell is decided for this robot (its own D* Lite plan
+        and AUVs are not used this step)."""
         self._w, self._h = scenario.width, scenario.height
 
     # ---- sensing -------------------------------------------------------------------------------
@@ -77,6 +80,10 @@ class RobotAgent:
     # ---- plan ----------------------------------------------------------------------------------
     def next_move(self) -> tuple[Cell, Heading] | None:
         """Where the current plan goes next (ties: smallest turn, then right); None when not moving."""
+        if self.forced is not None:
+            if self.forced == self.pos:
+                return None
+            return self.forced, direction_of(self.forced[0] - self.pos[0], self.forced[1] - self.pos[1])
         if self.status != ACTIVE:
             return None
         return self.dstar.next_move(self.heading)

@@ -25,8 +25,15 @@ PlannerFactory = Callable[[Scenario, bool], GridPlanner]
 PLANNERS: dict[str, PlannerFactory] = {
     "mrdstar": lambda sc, capture: MRDStarLite(sc, capture_fields=capture),
     "mrdstar-paper": lambda sc, capture: MRDStarLite(
-        sc, capture_fields=capture, avoid_crossings=False, parked_as_obstacles=False, recheck=False
+        sc,
+        capture_fields=capture,
+        avoid_crossings=False,
+        parked_as_obstacles=False,
+        recheck=False,
+        escape=False,
     ),
+    # mrdstar with its escape layer switched off (docs/decisions.md): the paper's rules + 3 extensions
+    "mrdstar-no-escape": lambda sc, capture: MRDStarLite(sc, capture_fields=capture, escape=False),
     "naive": lambda sc, capture: NaivePlanner(sc, capture_fields=capture),
     # Peers from the optional extra `peers` (docs/peers.md): make_planner imports mrd.peers on demand.
     "pymapf-pibt": lambda sc, capture: make_planner("pymapf-pibt", sc, capture),

@@ -133,7 +133,7 @@ def test_recheck_closes_the_single_pass_gap_on_movingai(monkeypatch: pytest.Monk
     sc = movingai_scenario(
         BENCH / "maps" / "random-32-32-10.map", BENCH / "scen" / "random-32-32-10-random-1.scen", 30
     )
-    monkeypatch.setitem(PLANNERS, "no-recheck", lambda s, cap: MRDStarLite(s, recheck=False))
+    monkeypatch.setitem(PLANNERS, "no-recheck", lambda s, cap: MRDStarLite(s, recheck=False, escape=False))
     literal = run(sc, "no-recheck")
     ours = run(sc, "mrdstar")
     assert validate(literal.trajectories, sc.obstacles(), sc.model).collisions() >= 1

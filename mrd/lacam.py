@@ -1,0 +1,260 @@
+"""A complete joint planner for a group of robots: LaCAM (Okumura, AAAI 2023) over PIBT (Okumura et al.,
+AIJ 2022), under exactly the move rules of ``mrd.validate``.
+
+The escape layer of ``mrdstar`` (``mrd.escape``) calls it when MR-D* Lite's priority rules leave robots
+stuck; it is plain and self-contained so that it can be tested on its own and later compiled.
+
+* A *configuration* (``Config``) is one cell id per robot of the group, ``id = y * width + x``.
+* A joint move from ``Q`` to ``Q'`` is legal when every robot stays or moves to a neighbour under the move
+  model (corner cutting around static obstacles forbidden unless ``corner_cutting``), and no two robots
+  share a cell (vertex), exchange cells (swap) or move along the two diagonals of one 2x2 square
+  (diagonal crossing). Moving into a cell that another robot leaves in the same step is legal, as in the
+  validator.
+* PIBT builds one successor configuration greedily (priority inheritance with backtracking, using each
+  robot's distance table); LaCAM searches the configuration graph depth-first, and each configuration's
+  *constraint tree* eventually enumerates every successor, so the search is complete: given enough
+  budget it finds a plan whenever one exists.
+
+Tie-breaks (deterministic, no random state): candidate cells by (distance to goal, staying before
+moving, direction order N, NE, E, SE, S, SW, W, NW); robots by (distance to goal descending, index).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from mrd.moves import DIRECTIONS, MoveModel
+
+Config = tuple[int, ...]
+"""One cell id per robot of the group (LaCAM's configuration)."""
+
+UNREACHABLE = 1 << 40
+
+
+class JointPlanFailed(Exception):
+    """No plan found within the budget (none exists, or the budget ran out)."""
+
+
+@dataclass(frozen=True)
+class JointGraph:
+    """The cells a group may use and their legal neighbours (static obstacles and outsiders removed)."""
+
+    width: int
+    height: int
+    neighbours: tuple[tuple[int, ...], ...]
+    """Per cell id: neighbour ids in direction order (empty for a blocked cell)."""
+    open_cells: tuple[bool, ...]
+    """Per cell id: may the group stand there."""
+
+    @classmethod
+    def build(
+        cls, walls: npt.NDArray[np.bool_], occupied: npt.NDArray[np.bool_], model: MoveModel
+    ) -> JointGraph:
+        """``walls``: static obstacles ``[y, x]`` (they also forbid cutting corners); ``occupied``: cells
+        the group may not enter at all (robots outside the group), which do not count as corners."""
+        h, w = walls.shape
+        wall = walls.ravel().tolist()
+        closed = (walls | occupied).ravel().tolist()
+        nbrs: list[tuple[int, ...]] = []
+        for s in range(w * h):
+            if closed[s]:
+                nbrs.append(())
+                continue
+            y, x = divmod(s, w)
+            out = []
+            for d in model.directions:
+                dx, dy = DIRECTIONS[d]
+                nx, ny = x + dx, y + dy
+                if not (0 <= nx < w and 0 <= ny < h) or closed[ny * w + nx]:
+                    continue
+                if dx and dy and not model.corner_cutting and (wall[y * w + nx] or wall[ny * w + x]):
+                    continue
+                out.append(ny * w + nx)
+            nbrs.append(tuple(out))
+        return cls(w, h, tuple(nbrs), tuple(not c for c in closed))
+
+    def distances(self, goal: int) -> list[int]:
+        """Moves to ``goal`` from every cell (breadth-first; ``UNREACHABLE`` where there is no way).
+
+        Moves are symmetric, so a search from the goal gives the distance to it."""
+        dist = [UNREACHABLE] * (self.width * self.height)
+        if not self.open_cells[goal]:
+            return dist
+        dist[goal] = 0
+        queue = deque([goal])
+        nbrs = self.neighbours
+        while queue:
+            s = queue.popleft()
+            ds = dist[s] + 1
+            for t in nbrs[s]:
+                if dist[t] == UNREACHABLE:
+                    dist[t] = ds
+                    queue.append(t)
+        return dist
+
+
+def crossing_cells(u: int, v: int, width: int) -> tuple[int, int] | None:
+    """For a diagonal move u -> v, the other diagonal's two cells of the same 2x2 square; else None."""
+    uy, ux = divmod(u, width)
+    vy, vx = divmod(v, width)
+    if ux == vx or uy == vy:
+        return None
+    return (uy * width + vx, vy * width + ux)
+
+
+@dataclass
+class _Constraint:
+    """A node of LaCAM's low-level search: robot ``who`` must go to ``where`` (plus the parent's)."""
+
+    parent: _Constraint | None
+    who: int
+    where: int
+    depth: int
+
+    def assignments(self) -> list[tuple[int, int]]:
+        out = []
+        c: _Constraint | None = self
+        while c is not None and c.depth > 0:
+            out.append((c.who, c.where))
+            c = c.parent
+        return out
+
+
+@dataclass
+class _Node:
+    config: Config
+    parent: _Node | None
+    order: tuple[int, ...]
+    tree: deque[_Constraint] = field(default_factory=deque)
+
+
+class JointPlanner:
+    """Plans a group from ``starts`` to ``goals`` on a ``JointGraph``; see the module docstring."""
+
+    def __init__(self, graph: JointGraph, starts: Sequence[int], goals: Sequence[int]) -> None:
+        if len(starts) != len(goals):
+            raise ValueError("starts and goals differ in length")
+        self.graph = graph
+        self.starts: Config = tuple(starts)
+        self.goals: Config = tuple(goals)
+        self.n = len(starts)
+        self.dist = [graph.distances(g) for g in self.goals]
+        self.nil = -1
+        size = graph.width * graph.height
+        self._now = [self.nil] * size  # robot at a cell in the configuration being expanded
+        self._next = [self.nil] * size  # robot that reserved a cell for the next configuration
+
+    def _candidates(self, i: int, u: int) -> list[int]:
+        di = self.dist[i]
+        cands = [u, *self.graph.neighbours[u]]
+        # sorted() is stable: among equal distances, staying (first) then direction order
+        return sorted(cands, key=lambda v: di[v])
+
+    def _order(self, q: Config) -> tuple[int, ...]:
+        return tuple(sorted(range(self.n), key=lambda i: (-self.dist[i][q[i]], i)))
+
+    def plan(self, max_iterations: int = 100_000) -> list[Config]:
+        """Configurations from the starts to the goals (both included).
+
+        Raises ``JointPlanFailed`` when the search space is exhausted (no plan) or after
+        ``max_iterations`` low-level expansions."""
+        for i in range(self.n):
+            if self.dist[i][self.starts[i]] >= UNREACHABLE:
+                raise JointPlanFailed(f"robot {i} of the group cannot reach its goal")
+        root = _Node(self.starts, None, self._order(self.starts))
+        root.tree.append(_Constraint(None, -1, -1, 0))
+        explored: dict[Config, _Node] = {self.starts: root}
+        stack = [root]
+        for _ in range(max_iterations):
+            if not stack:
+                raise JointPlanFailed("no joint plan exists")
+            node = stack[-1]
+            if node.config == self.goals:
+                return self._backtrack(node)
+            if not node.tree:
+                stack.pop()
+                continue
+            c = node.tree.popleft()
+            if c.depth < self.n:
+                i = node.order[c.depth]
+                for v in self._candidates(i, node.config[i]):
+                    node.tree.append(_Constraint(c, i, v, c.depth + 1))
+            q_new = self._successor(node, c)
+            if q_new is None or q_new in explored:
+                continue
+            child = _Node(q_new, node, self._order(q_new))
+            child.tree.append(_Constraint(None, -1, -1, 0))
+            explored[q_new] = child
+            stack.append(child)
+        raise JointPlanFailed(f"no joint plan within {max_iterations} iterations")
+
+    @staticmethod
+    def _backtrack(node: _Node) -> list[Config]:
+        out = []
+        n: _Node | None = node
+        while n is not None:
+            out.append(n.config)
+            n = n.parent
+        return out[::-1]
+
+    # ---- successor generation (PIBT under constraints) -----------------------------------------
+    def _successor(self, node: _Node, c: _Constraint) -> Config | None:
+        q_from = node.config
+        q_to = [self.nil] * self.n
+        now, nxt = self._now, self._next
+        for i, u in enumerate(q_from):
+            now[u] = i
+        try:
+            for who, where in c.assignments():
+                if not self._legal(who, q_from[who], where, q_from, q_to):
+                    return None
+                q_to[who] = where
+                nxt[where] = who
+            for i in node.order:
+                if q_to[i] == self.nil and not self._pibt(i, q_from, q_to):
+                    return None
+            return tuple(q_to)
+        finally:
+            for u in q_from:
+                now[u] = self.nil
+            for v in q_to:
+                if v != self.nil:
+                    nxt[v] = self.nil
+
+    def _legal(self, i: int, u: int, v: int, q_from: Config, q_to: list[int]) -> bool:
+        """Robot i moving u -> v against the moves decided so far: no vertex, swap or crossing."""
+        if self._next[v] != self.nil:
+            return False
+        j = self._now[v]
+        if j != self.nil and j != i and q_to[j] == u:
+            return False  # swap
+        cross = crossing_cells(u, v, self.graph.width)
+        if cross is not None:
+            a, b = cross
+            ka, kb = self._now[a], self._now[b]
+            if (ka != self.nil and q_to[ka] == b) or (kb != self.nil and q_to[kb] == a):
+                return False
+        return True
+
+    def _pibt(self, i: int, q_from: Config, q_to: list[int]) -> bool:
+        u = q_from[i]
+        for v in self._candidates(i, u):
+            if not self._legal(i, u, v, q_from, q_to):
+                continue
+            q_to[i] = v
+            self._next[v] = i
+            j = self._now[v]
+            if j != self.nil and j != i and q_to[j] == self.nil and not self._pibt(j, q_from, q_to):
+                # j found no way out of v, so it stays there: v is j's, try i's next candidate
+                self._next[v] = j
+                q_to[i] = self.nil
+                continue
+            return True
+        # not even staying is possible (u was taken by the robot that pushed i, or by a constraint)
+        q_to[i] = u
+        return False

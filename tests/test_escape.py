@@ -1,0 +1,156 @@
+"""mrdstar's escape layer (docs/decisions.md, "Escape from deadlocks"), judged by the validator and by
+an exact joint-state search (tests/joint_oracle.py), never by the planner's own bookkeeping."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from mrd.scenario import RobotSpec, Scenario, list_scenarios, load_scenario
+from mrd.simulate import run
+from mrd.validate import validate
+from tests.joint_oracle import shortest_makespan
+
+DEADLOCK_SCENES = list_scenarios("deadlock/*")
+ORACLE_EXAMPLES = int(os.environ.get("MRD_ORACLE_EXAMPLES", "150"))
+
+
+def _solved_cleanly(sc: Scenario, planner: str = "mrdstar") -> tuple[bool, str]:
+    result = run(sc, planner)
+    report = validate(result.trajectories, sc.obstacles(), sc.model)
+    reached = all(t[-1] == r.goal for t, r in zip(result.trajectories, sc.robots, strict=True))
+    return reached and report.ok, f"{result.end.status}, {report.violations[:3]}"
+
+
+# ---- the oracle itself, on answers worked out by hand --------------------------------------------------
+def test_oracle_known_answers() -> None:
+    corridor = np.zeros((1, 4), dtype=bool)
+    assert shortest_makespan(corridor, ((0, 0), (3, 0)), ((3, 0), (0, 0))) is None  # cannot pass
+    assert shortest_makespan(corridor, ((0, 0), (1, 0)), ((2, 0), (3, 0))) == 2  # following is legal
+    square = np.zeros((2, 2), dtype=bool)
+    # a diagonal exchange in a 2x2 square: not in one step (a swap), in 2 by rotating round the square
+    assert shortest_makespan(square, ((0, 0), (1, 1)), ((1, 1), (0, 0))) == 2
+    # two diagonal moves across one square cross; around it, it takes 2 steps each
+    assert shortest_makespan(square, ((0, 0), (1, 0)), ((1, 1), (0, 1))) == 2
+    # corner cutting: (0,0) -> (1,1) past an obstacle at (1,0) needs 2 steps unless cutting is allowed
+    cut = np.array([[0, 1], [0, 0]], dtype=bool)
+    assert shortest_makespan(cut, ((0, 0),), ((1, 1),)) == 2
+    assert shortest_makespan(cut, ((0, 0),), ((1, 1),), corner_cutting=True) == 1
+
+
+def test_oracle_agrees_with_the_issue_on_the_parked_livelock() -> None:
+    """Issue 9's livelock scene: "a complete MAPF solver needs 6 steps"."""
+    sc = load_scenario("deadlock/parked-beside")
+    starts = tuple(r.start for r in sc.robots)
+    goals = tuple(r.goal for r in sc.robots)
+    assert shortest_makespan(sc.obstacles(), starts, goals) == 6
+
+
+# ---- the deadlock family ---------------------------------------------------------------------------------
+def test_the_family_is_there() -> None:
+    assert len(DEADLOCK_SCENES) >= 10
+
+
+@pytest.mark.parametrize("corner_cutting", [False, True])
+@pytest.mark.parametrize("name", DEADLOCK_SCENES)
+def test_mrdstar_solves_every_deadlock_scene(name: str, corner_cutting: bool) -> None:
+    sc = replace(load_scenario(name), corner_cutting=corner_cutting)
+    ok, why = _solved_cleanly(sc)
+    assert ok, why
+
+
+def test_the_paper_rules_alone_freeze_in_the_open_strip() -> None:
+    """What the escape layer is for: mrdstar-paper (Fig. 40 literally) waits until max_steps."""
+    sc = load_scenario("deadlock/strip-3-head-on")
+    result = run(sc, "mrdstar-paper")
+    assert result.end.status == "max_steps"
+    assert not validate(result.trajectories, sc.obstacles(), sc.model).collisions()
+
+
+def test_escape_events_say_who_why_and_what() -> None:
+    sc = load_scenario("deadlock/strip-3-head-on")
+    result = run(sc, "mrdstar")
+    events = [e for rec in result.steps for e in rec.escapes]
+    start = next(e for e in events if e.action == "start")
+    assert start.group == (0, 1)
+    assert start.cause == "cycle" and start.chain[0] == start.chain[-1]  # they wait for each other
+    assert start.plan_steps > 0
+    done = [e for e in events if e.action == "done"]
+    assert len(done) == 1 and done[0].step > start.step
+    assert not any(e.action in ("failed", "guard") for e in events)
+
+
+def test_escape_is_deterministic() -> None:
+    sc = load_scenario("deadlock/room-8x8-20")
+    a, b = run(sc, "mrdstar"), run(sc, "mrdstar")
+    assert a.trajectories == b.trajectories
+    assert [r.escapes for r in a.steps] == [r.escapes for r in b.steps]
+
+
+def test_escape_flag_off_is_the_paper_rules_with_three_extensions() -> None:
+    from mrd.mrdstar import MRDStarLite
+    from mrd.simulate import PLANNERS
+
+    sc = load_scenario("deadlock/strip-3-head-on")
+    PLANNERS["mrdstar-no-escape"] = lambda s, cap: MRDStarLite(s, escape=False)
+    try:
+        result = run(sc, "mrdstar-no-escape")
+    finally:
+        del PLANNERS["mrdstar-no-escape"]
+    assert result.end.status == "max_steps"
+    assert not any(rec.escapes for rec in result.steps)
+
+
+# ---- the exact oracle over random small maps ---------------------------------------------------------
+@st.composite
+def small_instances(draw: st.DrawFn) -> Scenario:
+    n = draw(st.integers(2, 3))
+    side = 5 if n == 2 else 4
+    w, h = draw(st.integers(2, side)), draw(st.integers(2, side))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    truth = np.zeros((h, w), dtype=np.uint8)
+    truth[rng.random((h, w)) < draw(st.floats(0.0, 0.35))] = 1
+    if draw(st.booleans()):
+        truth[(truth == 0) & (rng.random((h, w)) < 0.1)] = 2  # hidden until sensed
+    free = [(x, y) for y in range(h) for x in range(w) if truth[y, x] == 0]
+    if len(free) < n + 1:
+        truth[:] = 0
+        free = [(x, y) for y in range(h) for x in range(w)]
+    starts = [free[i] for i in rng.permutation(len(free))[:n]]
+    goals = [free[i] for i in rng.permutation(len(free))[:n]]
+    return Scenario(
+        name="oracle",
+        truth=truth,
+        robots=tuple(
+            RobotSpec(f"R{k + 1}", s, g) for k, (s, g) in enumerate(zip(starts, goals, strict=True))
+        ),
+        cost=draw(st.sampled_from(["unit", "octile"])),
+        corner_cutting=draw(st.booleans()),
+        connectivity=draw(st.sampled_from([8, 8, 8, 4])),
+        sensing_radius=draw(st.integers(1, 3)),
+        max_steps=300,
+    )
+
+
+@settings(max_examples=ORACLE_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_instances())
+def test_whenever_a_joint_plan_exists_mrdstar_brings_everyone_home(sc: Scenario) -> None:
+    blocked = sc.truth != 0
+    starts = tuple(r.start for r in sc.robots)
+    goals = tuple(r.goal for r in sc.robots)
+    best = shortest_makespan(blocked, starts, goals, sc.corner_cutting, sc.connectivity)
+    result = run(sc, "mrdstar")
+    report = validate(result.trajectories, sc.obstacles(), sc.model)
+    assert report.ok, report.violations
+    event("solvable" if best is not None else "no joint plan")
+    if best is None:
+        return
+    reached = [t[-1] == g for t, g in zip(result.trajectories, goals, strict=True)]
+    assert all(reached), (result.end.status, result.trajectories)
+    assert result.end.steps >= best
+    event(f"escapes: {'yes' if any(rec.escapes for rec in result.steps) else 'no'}")
