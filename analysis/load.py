@@ -49,6 +49,7 @@ _CONTENT = [
     "/robots/**",
     "/metrics/**",
     "/events/conflicts",
+    "/events/escapes",
 ]
 _PLANNER_FLOATS = (n.KM, n.K1, n.K2, n.TOP_K1, n.TOP_K2, n.G, n.RHS)
 _PLANNER_INTS = (n.QUEUE_SIZE, n.EXPANSIONS)
@@ -79,6 +80,7 @@ class RunData:
     robots: pd.DataFrame
     steps: pd.DataFrame
     conflicts: pd.DataFrame
+    escapes: pd.DataFrame
     planner: pd.DataFrame
     truth: npt.NDArray[np.uint8]
     sensed: npt.NDArray[np.bool_]
@@ -108,6 +110,7 @@ class Loaded:
     robots: pd.DataFrame
     steps: pd.DataFrame
     conflicts: pd.DataFrame
+    escapes: pd.DataFrame
     planner: pd.DataFrame
     maps: dict[str, npt.NDArray[np.uint8]] = field(default_factory=dict)
     sensed: dict[str, npt.NDArray[np.bool_]] = field(default_factory=dict)
@@ -218,8 +221,8 @@ def load_run(path: str | os.PathLike[str], run: str | None = None) -> RunData:
     """Read one recording; raises RecordingError (naming the file) for anything but a complete mrd run."""
     raw = _read(path, run)
     t = _tables([raw])
-    return RunData(raw.run, raw.file, raw.info, t["robots"], t["steps"], t["conflicts"], t["planner"],
-                   raw.truth, raw.sensed)  # fmt: skip
+    return RunData(raw.run, raw.file, raw.info, t["robots"], t["steps"], t["conflicts"], t["escapes"],
+                   t["planner"], raw.truth, raw.sensed)  # fmt: skip
 
 
 def _read(path: str | os.PathLike[str], run: str | None = None) -> _Raw:
@@ -336,6 +339,7 @@ def _decode(
 
     planner = _planner_table(paths, temporal, n_steps)
     conflicts = _conflict_table(p, ids, temporal)
+    escapes = _escape_table(p, ids, temporal)
 
     sensed = np.zeros((height, width), dtype=bool)
     if "/world/sensed" in temporal:
@@ -368,7 +372,9 @@ def _decode(
         n.STEPS_TAKEN: n_steps,
         n.DESCRIPTION: props.get("description", [""])[0],
     }
-    tables = {"robots": robots, "steps": steps, "conflicts": conflicts, "planner": planner}
+    tables = {
+        "robots": robots, "steps": steps, "conflicts": conflicts, "escapes": escapes, "planner": planner,
+    }  # fmt: skip
     return _Raw(run, str(p), info, tables, truth, sensed)
 
 
@@ -435,6 +441,33 @@ def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordB
     return {n.STEP: np.repeat(e.steps, lengths), **data}
 
 
+def _escape_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
+    ent = temporal.get("/events/escapes")
+    if ent is None:
+        return {}
+    e = _Entity(ent)
+    index = {rid: i for i, rid in enumerate(ids)}
+    index[""] = -1
+    data: Columns = {}
+    lengths = None
+    for c in (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS):
+        values, ls = e.lists(c)
+        if lengths is None:
+            lengths = ls
+        elif not np.array_equal(lengths, ls):
+            raise RecordingError(p, "/events/escapes components have different instance counts")
+        data[c] = values
+    assert lengths is not None
+    try:
+        data[n.TRIGGER] = np.array([index[str(v)] for v in data[n.TRIGGER]], dtype=np.int64)
+    except KeyError as exc:
+        raise RecordingError(p, f"escape names unknown robot {exc.args[0]!r}") from None
+    groups = data.pop("group")
+    data[n.GROUP_SIZE] = np.array([len(str(g).split(",")) if g else 0 for g in groups], dtype=np.int64)
+    data[n.PLAN_STEPS] = np.asarray(data[n.PLAN_STEPS], dtype=np.int64)
+    return {n.STEP: np.repeat(e.steps, lengths), **data}
+
+
 # ---- many files ----------------------------------------------------------------------------------------
 def find_recordings(paths: Iterable[str | os.PathLike[str]]) -> tuple[list[Path], list[Path]]:
     """Expand arguments into .rrd files: (files named explicitly, files found in directories, sorted)."""
@@ -463,10 +496,11 @@ TABLE_COLUMNS: dict[str, list[str]] = {
     "robots": [n.RUN, n.ROBOT, n.ROBOT_ID, n.START_X, n.START_Y, n.GOAL_X, n.GOAL_Y],
     "steps": [n.RUN, n.STEP, n.ROBOT, n.X, n.Y, n.ACTION],
     "conflicts": [n.RUN, n.STEP, n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells"],
+    "escapes": [n.RUN, n.STEP, n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, n.GROUP_SIZE, n.PLAN_STEPS],
     "planner": PLANNER_COLUMNS,
 }  # fmt: skip
 _INT_COLUMNS = {n.STEP, n.ROBOT, n.X, n.Y, n.START_X, n.START_Y, n.GOAL_X, n.GOAL_Y, n.HIGHER, n.LOWER,
-                n.TARGET, "n_cells"}  # fmt: skip
+                n.TARGET, "n_cells", n.TRIGGER, n.GROUP_SIZE, n.PLAN_STEPS}  # fmt: skip
 _STR_COLUMNS = {n.ACTION}
 
 
@@ -517,8 +551,9 @@ def combine(items: Iterable[_Raw | RecordingError]) -> Loaded:
             raws.append(item)
     t = _tables(raws)
     return Loaded(
-        runs=t["runs"], robots=t["robots"], steps=t["steps"], conflicts=t["conflicts"], planner=t["planner"],
-        maps={r.run: r.truth for r in raws}, sensed={r.run: r.sensed for r in raws}, skipped=skipped,
+        runs=t["runs"], robots=t["robots"], steps=t["steps"], conflicts=t["conflicts"], escapes=t["escapes"],
+        planner=t["planner"], maps={r.run: r.truth for r in raws}, sensed={r.run: r.sensed for r in raws},
+        skipped=skipped,
     )  # fmt: skip
 
 

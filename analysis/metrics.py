@@ -412,6 +412,7 @@ def run_metrics(
     runs: pd.DataFrame | None = None,
     maps: MapTable | None = None,
     conflicts: pd.DataFrame | None = None,
+    escapes: pd.DataFrame | None = None,
     deadlocks: pd.DataFrame | None = None,
     viol: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
@@ -449,6 +450,12 @@ def run_metrics(
         out = out.merge(_conflict_wide(counts, [n.RUN]), on=n.RUN, how="left")
     for c in [*n.CONFLICT_COLS, n.CONFLICTS]:
         out[c] = out[c].fillna(0).astype(np.int64) if c in out.columns else 0
+
+    started = 0
+    if escapes is not None and not escapes.empty:
+        per_run = escapes[escapes[n.ACTION] == n.ESCAPE_START].groupby(n.RUN).size()
+        started = per_run.reindex(keys, fill_value=0).to_numpy().astype(np.int64)
+    out[n.ESCAPES] = started
 
     for kind, col in ((n.STALL, n.STALLS), (n.LIVELOCK, n.LIVELOCKS), (n.REVISIT, n.REVISITS)):
         if deadlocks is None:

@@ -50,6 +50,14 @@ TYPE = "type"
 TEMPLATE = "template"
 TARGET = "target"
 
+# escapes table (mrdstar's escape layer; its action column is ACTION)
+TRIGGER = "trigger"
+CAUSE = "cause"
+CHAIN = "chain"
+GROUP_SIZE = "group_size"
+PLAN_STEPS = "plan_steps"
+ESCAPE_START = "start"
+
 # planner table
 KM, K1, K2, TOP_K1, TOP_K2 = "km", "k1", "k2", "top_k1", "top_k2"
 QUEUE_SIZE = "queue_size"
@@ -118,6 +126,7 @@ def collision_col(kind: str) -> str:
 
 COLLISION_COLS: tuple[str, ...] = tuple(collision_col(k) for k in VIOLATION_KINDS)
 STALLS, LIVELOCKS, REVISITS = "stalls", "livelocks", "revisits"
+ESCAPES = "escapes"
 
 # ---- across runs ---------------------------------------------------------------------------------------
 RUNS = "runs"
@@ -205,6 +214,13 @@ METRICS: tuple[Metric, ...] = (
         "vertex + swap + diagonal_crossing violations found by mrd.validate.validate on the recorded "
         "positions; collisions_<kind> for each validator kind (vertex, swap, diagonal_crossing, "
         "obstacle, corner_cutting, jump, out_of_bounds).",
+    ),
+    Metric(
+        ESCAPES,
+        "run",
+        "count",
+        "Escapes started by mrdstar's escape layer (docs/decisions.md): how often the paper's rules alone "
+        "would have left robots stuck; 0 for planners without one.",
     ),
     Metric(STALLS, "run", "count", "Stall episodes (mrd.analysis.deadlocks.stalls)."),
     Metric(LIVELOCKS, "run", "count", "Livelock episodes (mrd.analysis.deadlocks.livelocks)."),

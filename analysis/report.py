@@ -63,6 +63,7 @@ class Analysis:
             "robots": lo.robots,
             "steps": lo.steps,
             "conflicts": lo.conflicts,
+            "escapes": lo.escapes,
             "planner": lo.planner,
             "robot_metrics": self.robot_table,
             "run_metrics": self.run_table,
@@ -115,7 +116,13 @@ def analyze(loaded: Loaded, options: Options | None = None, *, solo: bool = True
     )
     viol = m.violations(lo.steps, lo.maps, lo.runs)
     run_table = m.run_metrics(
-        robot_table, lo.steps, runs=lo.runs, conflicts=lo.conflicts, deadlocks=dead, viol=viol
+        robot_table,
+        lo.steps,
+        runs=lo.runs,
+        conflicts=lo.conflicts,
+        escapes=lo.escapes,
+        deadlocks=dead,
+        viol=viol,
     )
     extra = [c for c in (n.STATUS,) if c in lo.runs.columns]
     if extra:
@@ -143,6 +150,7 @@ def concat(parts: Sequence[Analysis], options: Options | None = None) -> Analysi
         robots=cat([p.loaded.robots for p in parts]),
         steps=cat([p.loaded.steps for p in parts]),
         conflicts=cat([p.loaded.conflicts for p in parts]),
+        escapes=cat([p.loaded.escapes for p in parts]),
         planner=cat([p.loaded.planner for p in parts]),
         maps={k: v for p in parts for k, v in p.loaded.maps.items()},
         sensed={k: v for p in parts for k, v in p.loaded.sensed.items()},

@@ -16,7 +16,8 @@ stuck; it is plain and self-contained so that it can be tested on its own and la
   budget it finds a plan whenever one exists.
 
 Tie-breaks (deterministic, no random state): candidate cells by (distance to goal, staying before
-moving, direction order N, NE, E, SE, S, SW, W, NW); robots by (distance to goal descending, index).
+moving, direction order N, NE, E, SE, S, SW, W, NW); robots by PIBT's dynamic priority (higher first,
+see ``_node``), then index.
 """
 
 from __future__ import annotations
@@ -129,6 +130,7 @@ class _Constraint:
 class _Node:
     config: Config
     parent: _Node | None
+    priorities: tuple[float, ...]
     order: tuple[int, ...]
     tree: deque[_Constraint] = field(default_factory=deque)
 
@@ -155,8 +157,20 @@ class JointPlanner:
         # sorted() is stable: among equal distances, staying (first) then direction order
         return sorted(cands, key=lambda v: di[v])
 
-    def _order(self, q: Config) -> tuple[int, ...]:
-        return tuple(sorted(range(self.n), key=lambda i: (-self.dist[i][q[i]], i)))
+    def _node(self, q: Config, parent: _Node | None) -> _Node:
+        """PIBT's dynamic priorities (as in LaCAM2): +1 for every step a robot is away from its goal,
+        back to its fraction at the goal; the start's fractions order robots by distance to goal."""
+        if parent is None:
+            size = len(self.graph.neighbours) + 1
+            prio = tuple(self.dist[i][q[i]] / size for i in range(self.n))
+        else:
+            prio = tuple(
+                p + 1.0 if q[i] != self.goals[i] else p - int(p) for i, p in enumerate(parent.priorities)
+            )
+        order = tuple(sorted(range(self.n), key=lambda i: (-prio[i], i)))
+        node = _Node(q, parent, prio, order)
+        node.tree.append(_Constraint(None, -1, -1, 0))
+        return node
 
     def plan(self, max_iterations: int = 100_000) -> list[Config]:
         """Configurations from the starts to the goals (both included).
@@ -166,8 +180,7 @@ class JointPlanner:
         for i in range(self.n):
             if self.dist[i][self.starts[i]] >= UNREACHABLE:
                 raise JointPlanFailed(f"robot {i} of the group cannot reach its goal")
-        root = _Node(self.starts, None, self._order(self.starts))
-        root.tree.append(_Constraint(None, -1, -1, 0))
+        root = self._node(self.starts, None)
         explored: dict[Config, _Node] = {self.starts: root}
         stack = [root]
         for _ in range(max_iterations):
@@ -187,8 +200,7 @@ class JointPlanner:
             q_new = self._successor(node, c)
             if q_new is None or q_new in explored:
                 continue
-            child = _Node(q_new, node, self._order(q_new))
-            child.tree.append(_Constraint(None, -1, -1, 0))
+            child = self._node(q_new, node)
             explored[q_new] = child
             stack.append(child)
         raise JointPlanFailed(f"no joint plan within {max_iterations} iterations")

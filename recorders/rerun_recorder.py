@@ -45,6 +45,8 @@ from mrd.planner_base import PATH_CAP
 from .blueprint import make_blueprint
 
 SCHEMA_VERSION = 1
+ESCAPES = "/events/escapes"
+"""mrdstar's escape events (docs/recording-schema.md); an optional entity of schema 1."""
 DETAILS: tuple[str, ...] = ("summary", "standard", "full")
 Detail = Literal["summary", "standard", "full"]
 DEFAULT_PATH_CAP = PATH_CAP
@@ -338,6 +340,9 @@ class _RunRows:
     conf_steps: list[int] = field(default_factory=list)
     conf_n: list[int] = field(default_factory=list)
     conf: list[tuple[str, str, str, str, str, int]] = field(default_factory=list)
+    esc_steps: list[int] = field(default_factory=list)
+    esc_n: list[int] = field(default_factory=list)
+    esc: list[tuple[str, str, str, str, str, int]] = field(default_factory=list)
     log_steps: list[int] = field(default_factory=list)
     log_text: list[str] = field(default_factory=list)
     log_level: list[str] = field(default_factory=list)
@@ -483,6 +488,8 @@ class RerunRecorder:
             if standard:
                 self._buffer_standard(t, rs, b)
         self._last_headings = [_heading_after(rs) for rs in robots]
+        if record.escapes:
+            self._buffer_escapes(t, record)
         if standard:
             self._buffer_events(t, record)
         if self._fields:
@@ -640,6 +647,24 @@ class RerunRecorder:
                     "WARN",
                 )
 
+    def _buffer_escapes(self, t: int, record: StepRecord) -> None:
+        """Escape events are kept at every detail level: they are few and say why robots moved."""
+        run, ids = self._run, self._ids
+        run.esc_steps.append(t)
+        run.esc_n.append(len(record.escapes))
+        for ev in record.escapes:
+            trigger = ids[ev.trigger] if ev.trigger >= 0 else ""
+            waits = ">".join(ids[i] for i in ev.chain)
+            group = ",".join(ids[i] for i in ev.group)
+            run.esc.append((ev.action, trigger, ev.cause, waits, group, ev.plan_steps))
+            if self._standard:
+                what = f"escape {ev.action}" + (f" ({trigger})" if trigger else "") + f": {ev.cause}"
+                if waits:
+                    what += f" [{waits}]"
+                if ev.action in ("start", "replan"):
+                    what += f"; {len(ev.group)} robots follow a joint plan of {ev.plan_steps} steps"
+                self._log(t, f"step {t}: {what}", "WARN" if ev.action in ("failed", "guard") else "INFO")
+
     def _log(self, t: int, text: str, level: str) -> None:
         run = self._run
         run.log_steps.append(t)
@@ -775,6 +800,15 @@ class RerunRecorder:
                         at_move.add(f"/metrics/{name}/{metric}", SERIES_COLORS, colors[i])
             at_move.send(rec)
 
+        if run.esc_steps:
+            cols = Columns(run.esc_steps)
+            counts = cols.offsets(run.esc_n)
+            action, trigger, cause, waits, group, plan_steps = zip(*run.esc, strict=True)
+            for key, vals in (("action", action), ("trigger", trigger), ("cause", cause), ("chain", waits),
+                              ("group", group)):  # fmt: skip
+                cols.add(ESCAPES, Comp(key), strs(vals), counts)
+            cols.add(ESCAPES, Comp("plan_steps"), ints(plan_steps), counts)
+            cols.send(rec)
         if standard:
             self._flush_sparse(rec)
         run.clear()

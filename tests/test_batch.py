@@ -278,7 +278,12 @@ def test_movingai_ids_depend_on_agents(tmp_path: Path) -> None:
 
 # ---- the tables a batch row is computed from ------------------------------------------------------------
 @pytest.mark.parametrize(
-    ("scene", "planner"), [("paper/demo", "naive"), ("paper/five-robots-one-cell", "mrdstar")]
+    ("scene", "planner"),
+    [
+        ("paper/demo", "naive"),
+        ("paper/five-robots-one-cell", "mrdstar"),
+        ("deadlock/strip-3-head-on", "mrdstar"),
+    ],
 )
 def test_event_tables_equal_what_analysis_reads_from_the_recording(
     tmp_path: Path, scene: str, planner: str
@@ -300,6 +305,7 @@ def test_event_tables_equal_what_analysis_reads_from_the_recording(
     pd.testing.assert_frame_equal(lo.steps, back.steps)
     pd.testing.assert_frame_equal(lo.robots, back.robots)
     pd.testing.assert_frame_equal(lo.conflicts, back.conflicts)
+    pd.testing.assert_frame_equal(lo.escapes, back.escapes)
     row = run_metrics_row(lo)
     want = analyze_files([rrd]).run_table.iloc[0].to_dict()
     compared = 0

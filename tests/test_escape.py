@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,6 +84,26 @@ def test_escape_events_say_who_why_and_what() -> None:
     done = [e for e in events if e.action == "done"]
     assert len(done) == 1 and done[0].step > start.step
     assert not any(e.action in ("failed", "guard") for e in events)
+
+
+@pytest.mark.parametrize("detail", ["summary", "standard"])
+def test_escapes_are_recorded_and_counted_by_analysis(tmp_path: Path, detail: str) -> None:
+    from mrd.analysis.report import analyze_files
+    from mrd.recorders import RerunRecorder, record_run
+
+    from mrd.simulate import iter_run
+
+    rrd = tmp_path / "strip.rrd"
+    record_run(iter_run(load_scenario("deadlock/strip-3-head-on")), RerunRecorder(rrd, detail=detail))
+    a = analyze_files([rrd])
+    esc = a.loaded.escapes
+    assert list(esc["action"]) == ["start", "done"]
+    start = esc.iloc[0]
+    assert start["cause"] == "cycle" and start["group_size"] == 2 and start["plan_steps"] > 0
+    ids = start["chain"].split(">")
+    assert ids[0] == ids[-1] and set(ids) == {"R1", "R2"}
+    assert int(a.run_table["escapes"].iloc[0]) == 1
+    assert bool(a.run_table["success"].iloc[0])
 
 
 def test_escape_is_deterministic() -> None:

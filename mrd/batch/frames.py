@@ -35,6 +35,7 @@ class RunCollector:
         """Cells of all robots at steps 0..T (filled as steps arrive)."""
         self.actions: list[tuple[str, ...]] = []
         self.conflicts: list[tuple[int, int, int, int, str, str, int]] = []
+        self.escapes: list[tuple[int, str, int, str, str, int, int]] = []
 
     @property
     def steps_done(self) -> int:
@@ -56,6 +57,9 @@ class RunCollector:
                 self.conflicts.append(
                     (ev.step, c.higher, c.lower, c.target, c.kind, c.template, len(c.cells))
                 )
+            for e in ev.escapes:
+                self.escapes.append((ev.step, e.action, e.trigger, e.cause, _chain(e.chain, self.start),
+                                     len(e.group), e.plan_steps))  # fmt: skip
         else:
             self.end = ev
 
@@ -64,6 +68,12 @@ class RunCollector:
         if self.start is None or self.end is None:
             raise ValueError("the run has not finished: no RunStart or RunEnd seen")
         return run_tables(self, run, connectivity, file)
+
+
+def _chain(chain: tuple[int, ...], start: RunStart | None) -> str:
+    """A wait-for chain as the recording spells it: robot ids joined by '>'."""
+    ids = start.robot_ids if start is not None else ()
+    return ">".join(ids[i] for i in chain)
 
 
 def collect(events: Iterable[Event]) -> RunCollector:
@@ -119,6 +129,18 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
             n.TEMPLATE: np.asarray(cols[5], dtype=object),
             "n_cells": np.asarray(cols[6], dtype=np.int64),
         }
+    escapes: dict[str, Any] = {}
+    if c.escapes:
+        cols = list(zip(*c.escapes, strict=True))
+        escapes = {
+            n.STEP: np.asarray(cols[0], dtype=np.int64),
+            n.ACTION: np.asarray(cols[1], dtype=object),
+            n.TRIGGER: np.asarray(cols[2], dtype=np.int64),
+            n.CAUSE: np.asarray(cols[3], dtype=object),
+            n.CHAIN: np.asarray(cols[4], dtype=object),
+            n.GROUP_SIZE: np.asarray(cols[5], dtype=np.int64),
+            n.PLAN_STEPS: np.asarray(cols[6], dtype=np.int64),
+        }
     height, width = (int(v) for v in start.truth.shape)
     info: dict[str, Any] = {
         n.RUN: run,
@@ -145,7 +167,7 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
         run,
         file,
         info,
-        {"robots": robots, "steps": steps, "conflicts": conflicts, "planner": {}},
+        {"robots": robots, "steps": steps, "conflicts": conflicts, "escapes": escapes, "planner": {}},
         truth,
         np.zeros(truth.shape, dtype=bool),
     )
