@@ -280,6 +280,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
                 n.COLLISIONS: {k: _plain(row.get(n.collision_col(k), 0)) for k in VIOLATION_KINDS},
                 "collisions_total": _plain(row.get(n.COLLISIONS, 0)),
                 n.CONFLICTS: {k: _plain(row.get(n.conflict_col(k), 0)) for k in CONFLICT_KINDS},
+                n.ESCAPES: _plain(row.get(n.ESCAPES, 0)),
                 "deadlocks": deadlocks,
                 "robots": robots,
             }
@@ -310,6 +311,7 @@ RUN_SUMMARY_COLS = [
     n.SUM_OF_LENGTHS,
     n.COLLISIONS,
     n.CONFLICTS,
+    n.ESCAPES,
     n.STALLS,
     n.LIVELOCKS,
     n.REVISITS,

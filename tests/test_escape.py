@@ -175,3 +175,19 @@ def test_whenever_a_joint_plan_exists_mrdstar_brings_everyone_home(sc: Scenario)
     assert all(reached), (result.end.status, result.trajectories)
     assert result.end.steps >= best
     event(f"escapes: {'yes' if any(rec.escapes for rec in result.steps) else 'no'}")
+
+
+MOVINGAI = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"
+
+
+@pytest.mark.skipif(not (MOVINGAI / "maps").is_dir(), reason="../shared/benchmarks/movingai not present")
+@pytest.mark.parametrize("cost", ["unit", "octile"])
+def test_the_movingai_sweep_ships_as_a_batch_spec(cost: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mrd.batch.runner import plan_runs
+    from mrd.batch.spec import load_spec
+
+    monkeypatch.setenv("MRD_MOVINGAI", str(MOVINGAI))
+    spec = load_spec(f"movingai-{cost}")
+    assert spec.cost == cost and spec.corner_cutting is False
+    plan = plan_runs(spec, Path("/nonexistent-out"))
+    assert len(plan.tasks) == 6 * 4 * 6  # maps x agent counts x planners

@@ -21,8 +21,9 @@ def test_wheel_contents(tmp_path: Path) -> None:
     names = zipfile.ZipFile(wheel).namelist()
     top = {n.split("/")[0] for n in names if not n.split("/")[0].endswith((".dist-info", ".data"))}
     assert top == {"mrd"}, top
-    scenes = [n for n in names if n.startswith("mrd/datasets/paper/") and n.endswith(".toml")]
-    assert len(scenes) == len(list((REPO / "datasets" / "paper").glob("*.toml")))
+    for family in ("paper", "deadlock"):
+        scenes = [n for n in names if n.startswith(f"mrd/datasets/{family}/") and n.endswith(".toml")]
+        assert len(scenes) == len(list((REPO / "datasets" / family).glob("*.toml"))), family
     assert "mrd/datasets/batches/paper.toml" in names
     for pkg in ("cli", "recorders", "analysis", "batch", "peers"):
         assert f"mrd/{pkg}/__init__.py" in names, pkg

@@ -22,6 +22,7 @@ from mrd.cli.common import (
     with_overrides,
 )
 from mrd.errors import MrdError
+from mrd.events import ESCAPE_ACTIONS
 from mrd.scenario import list_scenarios, load_scenario
 from mrd.simulate import PLANNERS, RunResult, run
 from mrd.validate import validate
@@ -51,6 +52,10 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
     for rec in result.steps:
         for c in rec.conflicts:
             conflicts[c.kind] = conflicts.get(c.kind, 0) + 1
+    escapes: dict[str, int] = {}
+    for rec in result.steps:
+        for e in rec.escapes:
+            escapes[e.action] = escapes.get(e.action, 0) + 1
     return {
         "scenario": result.start.scenario,
         "planner": result.start.planner,
@@ -59,6 +64,7 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
         "robots": robots,
         "validation": report.counts(),
         "conflicts": dict(sorted(conflicts.items())),
+        "escapes": {a: escapes[a] for a in ESCAPE_ACTIONS if a in escapes},
     }
 
 
@@ -107,6 +113,8 @@ def run_command(
     typer.echo("validation: " + (", ".join(f"{k} {v}" for k, v in bad.items()) if bad else "no violations"))
     if summary["conflicts"]:
         typer.echo("conflicts: " + ", ".join(f"{k} {v}" for k, v in summary["conflicts"].items()))
+    if summary["escapes"]:
+        typer.echo("escapes: " + ", ".join(f"{k} {v}" for k, v in summary["escapes"].items()))
 
 
 @app.command("scenarios")
