@@ -51,6 +51,9 @@ PARTIAL_BUDGET = 5_000
 """LaCAM iterations for a group that is not every robot (it may need outsiders to move)."""
 FULL_BUDGET = 200_000
 """LaCAM iterations for the group of all robots (the complete fallback)."""
+MAX_BACKOFF = 3
+"""After each failed escape the budgets double and the next try waits twice as long, up to 2**3 times:
+a hard instance gets more search, an unsolvable one does not eat the run's time."""
 _EPS = 1e-9
 
 
@@ -77,6 +80,8 @@ class EscapeLayer:
         self.moved = [False] * n
         self.failures = 0
         self.escape: _Escape | None = None
+        self._discovered: dict[int, tuple[Cell, ...]] = {}
+        """Cells the group's robots discovered this step (they sense as they move)."""
         self._w = scenario.width
 
     # ---- bookkeeping -----------------------------------------------------------------------------
@@ -104,13 +109,10 @@ class EscapeLayer:
         """Before MR-D* Lite: keep, repair or start an escape and fix the group's next cells.
 
         Returns the cells the group's robots discovered (they sense as they move)."""
-        discovered: dict[int, tuple[Cell, ...]] = {}
+        self._discovered = {}
         esc = self.escape
         if esc is not None:
-            for i in esc.group:
-                found = self.robots[i].sense(self.scenario.truth, self.scenario.sensing_radius)
-                if found:
-                    discovered[i] = found
+            self._sense(esc.group)
             self._repair(step, esc, events)
         stalled = [
             i for i, r in enumerate(self.robots)
@@ -125,7 +127,15 @@ class EscapeLayer:
                 self.robots[i].forced = self._cell(nxt[m])
             if esc.k + 2 == len(esc.plan):
                 events.append(EscapeEvent(step, "done", -1, "at goals", (), esc.group, len(esc.plan) - 1))
-        return discovered
+        return self._discovered
+
+    def _sense(self, group: Sequence[int]) -> None:
+        """Group robots look around where they stand before anything is planned for them: a robot parked
+        since its start has never sensed, and the joint plan must not lead it into a hidden obstacle."""
+        for i in group:
+            found = self.robots[i].sense(self.scenario.truth, self.scenario.sensing_radius)
+            if found:
+                self._discovered[i] = self._discovered.get(i, ()) + found
 
     def after_apply(self, before: Sequence[Cell]) -> None:
         """After the robots moved: advance the plan, end a finished escape, keep statuses right."""
@@ -200,7 +210,7 @@ class EscapeLayer:
     def _fail(
         self, step: int, group: list[int], reset: list[int], why: str, events: list[EscapeEvent]
     ) -> None:
-        """No plan: everyone goes on with MR-D* Lite, and the stalled robots get a new window."""
+        """No plan: everyone goes on with MR-D* Lite, and the stalled robots try again later."""
         if self.escape is not None:
             for i in self.escape.group:
                 r = self.robots[i]
@@ -208,8 +218,9 @@ class EscapeLayer:
                 r.status = AT_GOAL if r.pos == r.goal else ACTIVE
         self.escape = None
         self.failures += 1
+        backoff = 2 ** min(self.failures, MAX_BACKOFF) - 1
         for i in reset:
-            self.stall[i] = 0
+            self.stall[i] = -self.stall_steps * backoff  # the next try waits 2, 4, 8, ... windows
         events.append(EscapeEvent(step, "failed", reset[0] if reset else -1, why, (), tuple(group), 0))
 
     # ---- the wait-for graph ---------------------------------------------------------------------------
@@ -267,7 +278,7 @@ class EscapeLayer:
         movable = {r.index for r in self.robots if r.status != STOPPED}
         group = self._closure(seeds, deps) & movable
         radius = 2
-        scale = 2 ** min(self.failures, 6)
+        scale = 2 ** min(self.failures, MAX_BACKOFF)
         while True:
             full = group == movable
             members = tuple(sorted(group))
@@ -289,6 +300,7 @@ class EscapeLayer:
         return walls
 
     def _joint(self, group: tuple[int, ...], budget: int) -> list[Config]:
+        self._sense(group)
         occupied = np.zeros((self.scenario.height, self.scenario.width), dtype=bool)
         inside = set(group)
         for r in self.robots:

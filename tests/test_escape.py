@@ -113,18 +113,29 @@ def test_escape_is_deterministic() -> None:
     assert [r.escapes for r in a.steps] == [r.escapes for r in b.steps]
 
 
-def test_escape_flag_off_is_the_paper_rules_with_three_extensions() -> None:
+def test_mrdstar_no_escape_is_mrdstar_with_the_flag_off() -> None:
     from mrd.mrdstar import MRDStarLite
-    from mrd.simulate import PLANNERS
+    from mrd.simulate import make_planner
 
     sc = load_scenario("deadlock/strip-3-head-on")
-    PLANNERS["mrdstar-no-escape"] = lambda s, cap: MRDStarLite(s, escape=False)
-    try:
-        result = run(sc, "mrdstar-no-escape")
-    finally:
-        del PLANNERS["mrdstar-no-escape"]
+    p = make_planner("mrdstar-no-escape", sc)
+    assert isinstance(p, MRDStarLite) and p.escaper is None and p.recheck and p.avoid_crossings
+    result = run(sc, "mrdstar-no-escape")
     assert result.end.status == "max_steps"
     assert not any(rec.escapes for rec in result.steps)
+
+
+def test_regression_a_robot_parked_since_its_start_senses_before_it_is_moved() -> None:
+    """Found by the oracle test: R1 starts on its goal (so it never sensed), R2 stalls beside it, and the
+    joint plan sent R1 into the hidden obstacle next to it. The instance has no joint plan (the free
+    cells form a path of 3), so the right outcome is no violation and no arrival of R2."""
+    truth = np.array([[0, 0, 1], [2, 1, 0]], dtype=np.uint8)
+    robots = (RobotSpec("R1", (1, 0), (1, 0)), RobotSpec("R2", (2, 1), (0, 0)))
+    sc = Scenario(name="t", truth=truth, robots=robots, corner_cutting=True, sensing_radius=1, max_steps=100)
+    assert shortest_makespan(truth != 0, ((1, 0), (2, 1)), ((1, 0), (0, 0)), corner_cutting=True) is None
+    result = run(sc, "mrdstar")
+    assert validate(result.trajectories, sc.obstacles(), sc.model).ok
+    assert any(e.action == "failed" for rec in result.steps for e in rec.escapes)
 
 
 # ---- the exact oracle over random small maps ---------------------------------------------------------
