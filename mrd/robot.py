@@ -34,6 +34,9 @@ class RobotAgent:
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
         self.status = AT_GOAL if spec.start == spec.goal else ACTIVE
+        self.keep: Cell | None = None
+        """The next cell of the plan the robot followed last step: among equally good successors it
+        wins (the paper's "the paths of robots remain unchanged", section 3.4)."""
         self.forced: Cell | None = None
         """Set by mrdstar's escape layer: the next cell is decided for this robot (its own D* Lite plan
         and AUVs are not used this step)."""
@@ -86,7 +89,16 @@ class RobotAgent:
             return self.forced, direction_of(self.forced[0] - self.pos[0], self.forced[1] - self.pos[1])
         if self.status != ACTIVE:
             return None
-        return self.dstar.next_move(self.heading)
+        nxt = self.dstar.next_move(self.heading)
+        keep = self.keep
+        if nxt is None or keep is None or nxt[0] == keep:
+            return nxt
+        succ = self.dstar.best_successors()
+        best = min(v for _d, _c, v in succ)
+        for d, c, v in succ:
+            if c == keep and v == best:
+                return keep, d
+        return nxt
 
     def next_cell(self) -> Cell:
         """p_{c+1}: the next cell of the current plan, or the current cell when the robot will not move."""
@@ -113,6 +125,8 @@ class RobotAgent:
 
     # ---- move ----------------------------------------------------------------------------------
     def advance(self, cell: Cell) -> None:
+        plan = self.dstar.path(self.heading, 3) if self.status == ACTIVE and self.forced is None else []
+        self.keep = plan[2] if len(plan) == 3 and plan[1] == cell else None
         if cell != self.pos:
             self.heading = direction_of(cell[0] - self.pos[0], cell[1] - self.pos[1])
             self.pos = cell

@@ -39,8 +39,11 @@ def test_worked_example_reproduces_the_papers_trajectories() -> None:
     # step 1: adjacent robots block each other's cells and R2 turns to C1 (section 3.4)
     step0 = {(c.kind, c.target) for c in result.steps[0].conflicts}
     assert ("crowding", 1) in step0
-    step1 = {(c.kind, c.target) for c in result.steps[1].conflicts}
-    assert {("adjacent", 0), ("adjacent", 1)} <= step1
+    # step 1: "the path of the robot after the first replanning no longer conflicts. However, the
+    # vertices where the robots are located are set as each other's AUV ... because they are adjacent.
+    # The paths of robots remain unchanged": only the two adjacency AUVs, nothing else (R2 keeps C1)
+    step1 = sorted((c.kind, c.target, c.cells) for c in result.steps[1].conflicts)
+    assert step1 == [("adjacent", 0, (cell("D2"),)), ("adjacent", 1, (cell("C2"),))]
     assert not result.steps[2].conflicts and not result.steps[3].conflicts
 
 
