@@ -51,7 +51,9 @@ from mrd.analysis.names import DEFAULT_MIN_VISITS as DEFAULT_MIN_VISITS
 
 Distance = Literal["octile", "chebyshev", "geodesic"]
 _EPS = 1e-9
-COLUMNS = [n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.PERIOD, n.DURATION, n.CELL_X, n.CELL_Y, n.VISITS]
+COLUMNS = [
+    n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.PERIOD, n.DURATION, n.CELL_X, n.CELL_Y, n.VISITS, n.RESOLVED,
+]  # fmt: skip
 
 
 def _frame(rows: list[dict[str, object]]) -> pd.DataFrame:
@@ -251,6 +253,18 @@ def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.Da
     return _frame(rows)
 
 
+def _resolved(episodes: pd.DataFrame, steps: pd.DataFrame, robots: pd.DataFrame) -> list[bool]:
+    """Per episode: is every robot involved at its goal at the end of its run."""
+    last = steps.loc[steps.groupby([n.RUN, n.ROBOT])[n.STEP].idxmax(), [n.RUN, n.ROBOT, n.X, n.Y]]
+    last = last.merge(robots[[n.RUN, n.ROBOT, n.GOAL_X, n.GOAL_Y]], on=[n.RUN, n.ROBOT])
+    home = last[(last[n.X] == last[n.GOAL_X]) & (last[n.Y] == last[n.GOAL_Y])]
+    arrived = set(zip(home[n.RUN], home[n.ROBOT].astype(int), strict=True))
+    return [
+        all((run, int(r)) in arrived for r in involved)
+        for run, involved in zip(episodes[n.RUN], episodes[n.ROBOTS_INVOLVED], strict=True)
+    ]
+
+
 def detect(
     steps: pd.DataFrame,
     robots: pd.DataFrame,
@@ -273,6 +287,7 @@ def detect(
     if not parts:
         return _frame([])
     out = pd.concat(parts, ignore_index=True)
+    out[n.RESOLVED] = _resolved(out, steps, robots)
     order = {kind: i for i, kind in enumerate(n.DEADLOCK_KINDS)}
     out["_k"] = out[n.KIND].map(order)
     return out.sort_values([n.RUN, n.STEP, "_k"], kind="stable").drop(columns="_k").reset_index(drop=True)

@@ -457,6 +457,11 @@ def run_metrics(
         started = per_run.reindex(keys, fill_value=0).to_numpy().astype(np.int64)
     out[n.ESCAPES] = started
 
+    if deadlocks is not None:
+        open_ = deadlocks[~deadlocks[n.RESOLVED].astype(bool)] if not deadlocks.empty else deadlocks
+        per_run = open_.groupby(n.RUN).size().reindex(keys, fill_value=0)
+        out[n.UNRESOLVED] = per_run.to_numpy().astype(np.int64)
+
     for kind, col in ((n.STALL, n.STALLS), (n.LIVELOCK, n.LIVELOCKS), (n.REVISIT, n.REVISITS)):
         if deadlocks is None:
             continue

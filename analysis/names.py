@@ -71,6 +71,8 @@ PERIOD = "period"
 DURATION = "duration"
 CELL_X, CELL_Y = "cell_x", "cell_y"
 VISITS = "visits"
+RESOLVED = "resolved"
+"""Every robot of the episode is at its goal at the end of the run (it was a wait, not a deadlock)."""
 STALL, LIVELOCK, REVISIT = "stall", "livelock", "revisit"
 DEADLOCK_KINDS: tuple[str, ...] = (STALL, LIVELOCK, REVISIT)
 
@@ -127,6 +129,7 @@ def collision_col(kind: str) -> str:
 COLLISION_COLS: tuple[str, ...] = tuple(collision_col(k) for k in VIOLATION_KINDS)
 STALLS, LIVELOCKS, REVISITS = "stalls", "livelocks", "revisits"
 ESCAPES = "escapes"
+UNRESOLVED = "unresolved_deadlocks"
 
 # ---- across runs ---------------------------------------------------------------------------------------
 RUNS = "runs"
@@ -221,6 +224,14 @@ METRICS: tuple[Metric, ...] = (
         "count",
         "Escapes started by mrdstar's escape layer (docs/decisions.md): how often the paper's rules alone "
         "would have left robots stuck; 0 for planners without one.",
+    ),
+    Metric(
+        UNRESOLVED,
+        "run",
+        "count",
+        "Deadlock episodes (stall, livelock or revisit) with a robot that is not at its goal at the end of "
+        "the run: deadlocks that were never resolved. Episodes whose robots all arrived are only waits "
+        "(`resolved` in the deadlocks table).",
     ),
     Metric(STALLS, "run", "count", "Stall episodes (mrd.analysis.deadlocks.stalls)."),
     Metric(LIVELOCKS, "run", "count", "Livelock episodes (mrd.analysis.deadlocks.livelocks)."),

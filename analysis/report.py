@@ -250,6 +250,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
                 n.KIND: d[n.KIND],
                 n.STEP: _plain(d[n.STEP]),
                 "robots": [ids.get(i, str(i)) for i in d[n.ROBOTS_INVOLVED]],
+                n.RESOLVED: _plain(d.get(n.RESOLVED)),
             }
             for c in (n.PERIOD, n.DURATION, n.VISITS):
                 if _plain(d[c]) is not None:
@@ -281,6 +282,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
                 "collisions_total": _plain(row.get(n.COLLISIONS, 0)),
                 n.CONFLICTS: {k: _plain(row.get(n.conflict_col(k), 0)) for k in CONFLICT_KINDS},
                 n.ESCAPES: _plain(row.get(n.ESCAPES, 0)),
+                n.UNRESOLVED: _plain(row.get(n.UNRESOLVED, 0)),
                 "deadlocks": deadlocks,
                 "robots": robots,
             }
@@ -312,6 +314,7 @@ RUN_SUMMARY_COLS = [
     n.COLLISIONS,
     n.CONFLICTS,
     n.ESCAPES,
+    n.UNRESOLVED,
     n.STALLS,
     n.LIVELOCKS,
     n.REVISITS,

@@ -182,6 +182,19 @@ def test_stall_is_one_episode_starting_at_the_first_non_progressing_move() -> No
     assert run.iloc[0][n.SUM_OF_COSTS] == 16 and run.iloc[0][n.MAKESPAN] == 15
 
 
+def test_a_stall_that_ends_in_arrival_is_resolved_one_that_lasts_is_not() -> None:
+    # resolved: stall_scene's R1 waits 11 steps, then arrives
+    steps, robots, runs, maps = stall_scene()
+    _, _, dead, run = analyse(steps, robots, runs, maps)
+    assert list(dead[n.RESOLVED]) == [True] and int(run.iloc[0][n.UNRESOLVED]) == 0
+    # unresolved: the same wait, but R1 never leaves (1,1) (its goal stays (4,1))
+    r1 = [(0, 1)] + [(1, 1)] * 15
+    r2 = [(0, 4), (1, 4)] + [(1, 4)] * 14
+    _, _, dead, run = analyse(*scene("stuck", [r1, r2], [(4, 1), (1, 4)]))
+    st = dead[dead[n.KIND] == n.STALL]
+    assert list(st[n.RESOLVED]) == [False] and int(run.iloc[0][n.UNRESOLVED]) == len(dead) >= 1
+
+
 def test_stall_threshold_is_configurable() -> None:
     steps, robots, *_ = stall_scene()
     assert len(dl.stalls(steps, robots, k=11)) == 1
