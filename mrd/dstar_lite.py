@@ -107,6 +107,10 @@ class DStarLite:
         self.last_expansions = 0
         """Vertices expanded by the most recent ``compute_shortest_path`` call."""
         self._pending: set[int] = set()
+        self.version = 0
+        """Bumped whenever g, rhs, a blocked cell or the start changes: callers may memoize anything
+        derived from the search (the next move, the path) until it moves on."""
+        self._settled = False  # compute_shortest_path ran since the last start or cell change
 
         self._rhs[self._goal] = 0
         self._push(self._goal, (self._h(self._start, self._goal), 0))
@@ -268,6 +272,7 @@ class DStarLite:
             return False
         self._blocked[s] = new
         self._pending.add(s)
+        self.version += 1
         return True
 
     def set_many(self, cells: Iterable[Cell], blocked: bool) -> int:
@@ -277,7 +282,11 @@ class DStarLite:
         """The robot moved; keys are corrected lazily through km at the next update (D* Lite)."""
         if not (0 <= cell[0] < self.width and 0 <= cell[1] < self.height):
             raise ValueError(f"start {cell} is outside the grid")
-        self._start = self._id(cell)
+        s = self._id(cell)
+        if s != self._start:
+            self._start = s
+            self.version += 1
+            self._settled = False
 
     def update(self) -> int:
         """Apply pending cell changes and replan; returns the expansions it took.
@@ -286,7 +295,12 @@ class DStarLite:
         with a changed outgoing edge gets its rhs recomputed, then ComputeShortestPath. A blocked or
         freed cell changes the edges of itself and its 8 neighbours (with no corner cutting also the
         diagonals that pass its corner, whose ends are among those neighbours).
+
+        Returns at once when nothing changed since the last search (no pending cell, same start): the
+        search would stop before its first expansion.
         """
+        if not self._pending and self._settled:
+            return 0
         if self._pending:
             self._km += self._h(self._last, self._start)
             self._last = self._start
@@ -357,6 +371,9 @@ class DStarLite:
                 upd(u)
         self.expansions += expanded
         self.last_expansions = expanded
+        if expanded:
+            self.version += 1
+        self._settled = True
         return expanded
 
     # ---- moving along the plan -----------------------------------------------------------------

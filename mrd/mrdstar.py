@@ -50,6 +50,11 @@ from mrd.scenario import Scenario
 
 MAX_PASSES = 4
 """Passes over the higher-priority robots per UpdatePath with ``recheck`` (the first is Fig. 40's)."""
+NEAR = 3
+"""Pairs farther apart than this (Chebyshev, current cells) are skipped: every rule needs the two next
+cells equal or adjacent (CST1, CST4, CST5, crowding: at most 1 + 1 + 1 apart), one robot's next cell on
+the other's cell (CST2, CST3), adjacent cells, or moves in one 2x2 square (crossing). A skipped pair adds
+no AUV, so its ``ScanGraph`` is a no-op and results are exactly those of checking every pair."""
 
 
 class MRDStarLite(GridPlanner):
@@ -178,7 +183,11 @@ class MRDStarLite(GridPlanner):
                 reports[i] = (found, 0.0, 0)
             fixed = [r for r in robots if r.forced is not None]
         planning = [r for r in robots if r.forced is None]
-        for pos, me in enumerate(planning):
+        rank = {r.index: k for k, r in enumerate(fixed + planning)}  # the escape group first, then Fig. 40's
+        by_cell: dict[Cell, list[RobotAgent]] = {}
+        for r in robots:
+            by_cell.setdefault(r.pos, []).append(r)
+        for me in planning:
             if me.status != ACTIVE:
                 continue
             t0 = time.perf_counter()
@@ -192,11 +201,13 @@ class MRDStarLite(GridPlanner):
                 continue
             if self.escaper is not None:
                 self.escaper.note_distance(me.index, me.dstar.path_cost, bool(discovered))
-            higher = fixed + planning[:pos]  # the escape group first, then Fig. 40's order
+            near = self._near(me, by_cell, rank)
+            mine = rank[me.index]
+            higher = [o for o in near if rank[o.index] < mine]
             changed = self._against_higher(me, higher, step, conflicts, first_pass=True)  # lines 33-46
             self._settle(me, higher, step, conflicts, changed)
             before_lower = me.next_cell()
-            for other in planning[pos + 1 :]:  # lines 47-55: against lower-priority robots
+            for other in (o for o in near if rank[o.index] > mine):  # lines 47-55: lower-priority robots
                 me_n, o_n = me.next_cell(), other.next_cell()
                 i, j = me.index, other.index
                 if not self._parked(other) and cst2(me.pos, me_n, other.pos, o_n):
@@ -213,6 +224,22 @@ class MRDStarLite(GridPlanner):
         if self.escaper is not None:
             self._guard(step, escapes)
         return self.finish_step(step, reports, conflicts, wait_reason="no_path_auv", escapes=escapes)
+
+    @staticmethod
+    def _near(
+        me: RobotAgent, by_cell: dict[Cell, list[RobotAgent]], rank: dict[int, int]
+    ) -> list[RobotAgent]:
+        """The other robots within ``NEAR`` of ``me``, in priority order (a 7x7 window, whatever N is)."""
+        x, y = me.pos
+        out = [
+            o
+            for yy in range(y - NEAR, y + NEAR + 1)
+            for xx in range(x - NEAR, x + NEAR + 1)
+            for o in by_cell.get((xx, yy), ())
+            if o is not me
+        ]
+        out.sort(key=lambda o: rank[o.index])
+        return out
 
     def _guard(self, step: int, escapes: list[EscapeEvent]) -> None:
         """The last check before moving (escape layer only): a robot whose move would collide waits.

@@ -37,6 +37,8 @@ class RobotAgent:
         self.keep: Cell | None = None
         """The next cell of the plan the robot followed last step: among equally good successors it
         wins (the paper's "the paths of robots remain unchanged", section 3.4)."""
+        self._memo_key: tuple[object, ...] | None = None
+        self._memo: tuple[Cell, Heading] | None = None
         self.forced: Cell | None = None
         """Set by mrdstar's escape layer: the next cell is decided for this robot (its own D* Lite plan
         and AUVs are not used this step)."""
@@ -82,7 +84,17 @@ class RobotAgent:
 
     # ---- plan ----------------------------------------------------------------------------------
     def next_move(self) -> tuple[Cell, Heading] | None:
-        """Where the current plan goes next (ties: smallest turn, then right); None when not moving."""
+        """Where the current plan goes next (ties: smallest turn, then right); None when not moving.
+
+        Memoized until the robot's search, cell, heading or status changes: the pair checks of MR-D*
+        Lite ask for it hundreds of times per step."""
+        key = (self.dstar.version, self.pos, self.heading, self.keep, self.status, self.forced)
+        if key != self._memo_key:
+            self._memo = self._next_move()
+            self._memo_key = key
+        return self._memo
+
+    def _next_move(self) -> tuple[Cell, Heading] | None:
         if self.forced is not None:
             if self.forced == self.pos:
                 return None
