@@ -64,6 +64,19 @@ def test_conflict_cues_of_the_lost_figures(scene: str, robot: int, first_moves: 
     assert kind in {c.kind for c in result.steps[0].conflicts}
 
 
+def test_crowding_cue_of_fig_39() -> None:
+    """Section 3.2, Fig. 39: R1 heads SW; R2, R3, R4 each detect that their next cell is adjacent to R1's
+    next cell, get AUVT3 of R1, and turn west, northeast and north."""
+    sc = load_scenario("paper/crowding-fig38")
+    planned = [headings([r.pos, r.next_cell()])[0] for r in MRDStarLite(sc).robots]  # before any rule
+    result = run(sc)
+    first = [headings(t)[0] for t in result.trajectories]
+    assert first == ["SW", "W", "NE", "N"]
+    assert [a != b for a, b in zip(planned, first, strict=True)] == [False, True, True, True]
+    crowded = {c.target for c in result.steps[0].conflicts if c.kind == "crowding" and c.higher == 0}
+    assert crowded == {1, 2, 3}
+
+
 PAPER = list_scenarios("paper")
 
 

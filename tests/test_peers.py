@@ -199,7 +199,7 @@ def test_pymapf_misses_diagonal_crossings_that_our_validator_finds() -> None:
     """A known difference (docs/peers.md): pymapf's conflict check knows vertex and swap conflicts only."""
     from mrd.peers import PymapfPlanner
 
-    sc = scene("paper/crowding-fig38")
+    sc = scene("paper/cst2-s")
     info = PymapfPlanner(sc, "pymapf-pibt").solve_info
     assert info.pymapf_valid is True
     report = validate(run(sc, "pymapf-pibt").trajectories, sc.obstacles(), sc.model)
