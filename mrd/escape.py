@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -190,10 +191,7 @@ class EscapeLayer:
                 if occupant.get(c, -1) not in (-1, *group)
             }
         )
-        walls = self._walls(esc.group)
-        blocked_by_wall = any(
-            walls[s // self._w, s % self._w] for q in esc.plan[esc.k + 1 :] for s in q
-        )  # fmt: skip
+        blocked_by_wall = self._crosses_walls(esc)
         if not blockers and not blocked_by_wall and now == esc.plan[esc.k]:
             return
         cause = "blocked" if blockers else ("discovered" if blocked_by_wall else "off plan")
@@ -206,6 +204,23 @@ class EscapeLayer:
             return
         self.escape = _Escape(new_group, plan)
         events.append(EscapeEvent(step, "replan", trigger, cause, (), new_group, len(plan) - 1))
+
+    def _crosses_walls(self, esc: _Escape) -> bool:
+        """Does the rest of the plan enter a known obstacle, or cut the corner of one (when the move
+        model forbids that), now that the group has sensed again?"""
+        walls = self._walls(esc.group)
+        w = self._w
+        cut_ok = self.scenario.corner_cutting
+        rest = esc.plan[esc.k :]
+        for qa, qb in pairwise(rest):
+            for a, b in zip(qa, qb, strict=True):
+                by, bx = divmod(b, w)
+                if walls[by, bx]:
+                    return True
+                ay, ax = divmod(a, w)
+                if ax != bx and ay != by and not cut_ok and (walls[ay, bx] or walls[by, ax]):
+                    return True
+        return False
 
     def _fail(
         self, step: int, group: list[int], reset: list[int], why: str, events: list[EscapeEvent]

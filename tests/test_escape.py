@@ -138,6 +138,16 @@ def test_regression_a_robot_parked_since_its_start_senses_before_it_is_moved() -
     assert any(e.action == "failed" for rec in result.steps for e in rec.escapes)
 
 
+def test_regression_a_sensed_obstacle_beside_a_diagonal_of_the_plan_forces_a_replan() -> None:
+    """Found by test_mrdstar_random: R1's escape plan went (3,1) -> (4,0); at (3,1) it sensed the hidden
+    obstacle (4,1), which made that diagonal a corner cut (corner cutting off)."""
+    truth = np.array([[0, 0, 2, 0, 0, 0], [0, 0, 0, 0, 2, 0], [0, 0, 0, 0, 0, 0]], dtype=np.uint8)
+    robots = (RobotSpec("R1", (0, 0), (5, 0)), RobotSpec("R2", (1, 1), (2, 1)))
+    sc = Scenario(name="t", truth=truth, robots=robots, sensing_radius=1, max_steps=60)
+    ok, why = _solved_cleanly(sc)
+    assert ok, why
+
+
 # ---- the exact oracle over random small maps ---------------------------------------------------------
 @st.composite
 def small_instances(draw: st.DrawFn) -> Scenario:
