@@ -1,7 +1,8 @@
 """The ``mrd`` command line. Each command lives in its own module and registers itself on ``app``.
 
-Errors a user can cause (bad files, bad arguments) are ``MrdError``s: they print ``error: <message>`` on
-stderr and exit with status 2, never a traceback.
+Errors a user can cause (bad files, bad arguments) print ``error: <message>`` on one line of stderr and
+exit with status 2, never a traceback: ``MrdError``s from the commands and click's usage errors (a bad
+option value, an unknown option or command, a missing argument) alike, all in ``main``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
 
@@ -55,10 +57,31 @@ def _register() -> None:
                 raise
 
 
-def main() -> None:
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The ``mrd`` entry point: runs the command and turns every user error into one ``error:`` line.
+
+    Typer's usage errors (a bad option value, an unknown option or command, a missing argument) are
+    ``typer.TyperException``s carrying click's context. A command called without the arguments it needs
+    (``mrd``, ``mrd batch``) raises one with an empty message after printing its help: status 2."""
     _register()
     try:
-        app()
-    except MrdError as exc:
-        typer.echo(f"error: {exc}", err=True)
+        code = app(args=argv, prog_name="mrd", standalone_mode=False)
+    except typer.TyperException as exc:
+        ctx = getattr(exc, "ctx", None)
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        if not message.strip():  # the help was shown
+            sys.exit(2)
+        where = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        typer.echo(f"error: {_one_line(message)}{where}", err=True)
         sys.exit(2)
+    except typer.Abort:
+        typer.echo("error: interrupted", err=True)
+        sys.exit(130)
+    except MrdError as exc:
+        typer.echo(f"error: {_one_line(str(exc))}", err=True)
+        sys.exit(2)
+    sys.exit(code if isinstance(code, int) else 0)
