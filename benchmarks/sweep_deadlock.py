@@ -4,9 +4,10 @@ Run: ``python benchmarks/sweep_deadlock.py [--movingai DIR] [--agents 10 20 40 8
 [--planners ...] [--workers 2] [--max-steps 500]``. The same runs as the built-in batch specs
 ``movingai-unit`` / ``movingai-octile`` (``MRD_MOVINGAI=DIR mrd batch movingai-unit --out D``), without
 recordings, printing one markdown table: per map and planner the instances solved (every robot at its
-goal and zero validator violations, the MAPF convention), robots reached, collisions by kind (from the
-validator on positions alone), escape starts (mrdstar), and sum of costs / makespan summed over the
-instances that *every* planner solved (so the sums compare the same instances).
+goal and zero validator violations, the MAPF convention), instances where every robot arrived (whatever
+the collisions), robots reached, collisions by kind (from the validator on positions alone), escape starts
+(mrdstar), and sum of costs / makespan summed over the instances where *every* planner brought every
+robot home (so the sums compare the same instances). ``--json FILE`` also writes the raw rows.
 Sum of costs: per robot the last step at which it was not yet at its goal for good, plus one.
 """
 
@@ -72,6 +73,7 @@ def main() -> None:
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-steps", type=int, default=500)
+    ap.add_argument("--json", type=Path, help="also write the raw rows here")
     args = ap.parse_args()
     jobs = [
         (args.movingai, m, a, c, p, args.max_steps)
@@ -79,17 +81,21 @@ def main() -> None:
     ]  # fmt: skip
     with mp.get_context("spawn").Pool(args.workers) as pool:
         rows = list(pool.imap_unordered(one, jobs))
-    solved_by = defaultdict(set)
+    if args.json:
+        import json
+
+        args.json.write_text(json.dumps(rows, indent=1))
+    home_by = defaultdict(set)
     for r in rows:
-        if r["solved"]:
-            solved_by[(r["map"], r["agents"], r["cost"])].add(r["planner"])
-    common = {k for k, v in solved_by.items() if set(args.planners) <= v}
-    print(f"{len(rows)} runs; instances solved by every planner: {len(common)}\n")
+        if r["reached"] == r["robots"]:
+            home_by[(r["map"], r["agents"], r["cost"])].add(r["planner"])
+    common = {k for k, v in home_by.items() if set(args.planners) <= v}
+    print(f"{len(rows)} runs; instances where every planner brought every robot home: {len(common)}\n")
     print(
-        "| map | planner | solved | reached | vertex | swap | diag. crossing | escapes "
+        "| map | planner | solved | all home | reached | vertex | swap | diag. crossing | escapes "
         "| SOC (common) | makespan (common) | CPU s |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for m in args.maps:
         for p in args.planners:
             sel = [r for r in rows if r["map"] == m and r["planner"] == p]
@@ -97,7 +103,8 @@ def main() -> None:
             c = {k: sum(r["counts"][k] for r in sel) for k in ("vertex", "swap", "diagonal_crossing")}
             solved, reached, robots = (sum(r[k] for r in sel) for k in ("solved", "reached", "robots"))
             print(
-                f"| {m} | {p} | {solved}/{len(sel)} | {reached}/{robots} | "
+                f"| {m} | {p} | {solved}/{len(sel)} | {sum(r['reached'] == r['robots'] for r in sel)} | "
+                f"{reached}/{robots} | "
                 f"{c['vertex']} | {c['swap']} | {c['diagonal_crossing']} | "
                 f"{sum(r['escapes'].get('start', 0) for r in sel)} | {sum(r['soc'] for r in com)} | "
                 f"{sum(r['makespan'] for r in com)} | {sum(r['cpu'] for r in sel):.1f} |"
