@@ -121,7 +121,9 @@ class RobotStep:
     ``blocked_by_robot`` (a planner that waits for a robot in the way), ..."""
     auvs: tuple[AuvCell, ...] = ()
     planned_path: tuple[Cell, ...] = ()
-    """The greedy path through the g-values after UpdatePath, from ``position``, capped in length."""
+    """The greedy path through the g-values after UpdatePath, from ``position``, capped in length; empty
+    for planning robots when the run was made with ``iter_run(plans=False)`` (no recorder that stores
+    paths: summary detail, batches without recordings, ``mrd run``)."""
     discovered: tuple[Cell, ...] = ()
     """Cells this robot's sensors turned from unknown into known obstacles this step."""
     keys: DStarKeys | None = None

@@ -23,6 +23,9 @@ StepReport = tuple[tuple[Cell, ...], float, int]
 
 class GridPlanner(ABC):
     name = "base"
+    capture_plans = True
+    """Build ``RobotStep.planned_path`` (up to ``PATH_CAP`` argmin steps per robot and step): only a
+    recorder at standard or full detail reads it, so ``iter_run(plans=False)`` turns it off."""
 
     def __init__(self, scenario: Scenario, capture_fields: bool = False) -> None:
         self.scenario = scenario
@@ -60,8 +63,10 @@ class GridPlanner(ABC):
             path: tuple[Cell, ...]
             if r.forced is not None:
                 path = (r.pos, r.forced) if r.forced != r.pos else (r.pos,)
-            elif r.status == ACTIVE:
+            elif r.status == ACTIVE and self.capture_plans:
                 path = tuple(r.dstar.path(r.heading, PATH_CAP))
+            elif r.status == ACTIVE:
+                path = ()
             else:
                 path = (r.pos,)
             out.append(

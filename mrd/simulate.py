@@ -65,9 +65,13 @@ def planner_extra(p: GridPlanner) -> dict[str, str]:
 
 
 def iter_run(
-    scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False
+    scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False, plans: bool = True
 ) -> Iterator[Event]:
+    """The run as events. ``plans=False`` leaves ``RobotStep.planned_path`` empty for planning robots
+    (nothing but a recorder at standard or full detail reads it, and it costs up to 64 argmins per robot
+    and step); trajectories, conflicts and everything else are the same."""
     p = make_planner(planner, scenario, capture_fields)
+    p.capture_plans = plans
     yield RunStart(
         scenario=scenario.name,
         planner=planner,
@@ -121,9 +125,11 @@ class RunResult:
         return trajs
 
 
-def run(scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False) -> RunResult:
+def run(
+    scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False, plans: bool = True
+) -> RunResult:
     """Run to the end and keep every event (for tests, the CLI and analysis of small runs)."""
-    events = iter_run(scenario, planner, capture_fields=capture_fields)
+    events = iter_run(scenario, planner, capture_fields=capture_fields, plans=plans)
     start = next(events)
     assert isinstance(start, RunStart)
     steps: list[StepRecord] = []

@@ -48,6 +48,11 @@ SCHEMA_VERSION = 1
 ESCAPES = "/events/escapes"
 """mrdstar's escape events (docs/recording-schema.md); an optional entity of schema 1."""
 DETAILS: tuple[str, ...] = ("summary", "standard", "full")
+
+
+def records_plans(detail: str) -> bool:
+    """Whether a recording at ``detail`` stores planned paths (``iter_run(plans=...)``)."""
+    return detail != "summary"
 Detail = Literal["summary", "standard", "full"]
 DEFAULT_PATH_CAP = PATH_CAP
 """Points kept per planned path: enough to see where a robot heads, bounded on 1000-cell paths."""

@@ -471,14 +471,15 @@ def execute(task: RunTask) -> dict[str, Any]:
         from mrd.simulate import iter_run
 
         sc = task.scenario
-        capture = False
+        capture = plans = False
         recorder: Any = NullRecorder()
         if task.rrd is not None:
-            from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT, RerunRecorder
+            from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT, RerunRecorder, records_plans
 
             capture = task.detail == "full" and sc.width * sc.height <= FIELD_CELL_LIMIT
+            plans = records_plans(task.detail)
             recorder = RerunRecorder(task.rrd, detail=task.detail, recording_id=task.run_id)
-        events = iter_run(sc, task.planner, capture_fields=capture)
+        events = iter_run(sc, task.planner, capture_fields=capture, plans=plans)
         record_run(
             collector.observe(_deadline(events, task.time_limit, lambda: collector.steps_done)), recorder
         )

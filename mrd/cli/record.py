@@ -57,11 +57,11 @@ def _delayed(events: Iterator[Event], delay: float) -> Iterator[Event]:
 
 def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> Path:
     from mrd.recorders import RerunRecorder, record_run
-    from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT
+    from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT, records_plans
     from mrd.simulate import iter_run
 
     capture = detail == "full" and sc.width * sc.height <= FIELD_CELL_LIMIT
-    events: Iterator[Event] = iter_run(sc, planner, capture_fields=capture)
+    events: Iterator[Event] = iter_run(sc, planner, capture_fields=capture, plans=records_plans(detail))
     delay = float(os.environ.get("MRD_TEST_STEP_DELAY", "0") or 0)
     if delay > 0:
         events = _delayed(events, delay)

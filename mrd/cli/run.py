@@ -97,7 +97,7 @@ def run_command(
                 f"{scenario!r} names {len(found)} scenarios; `mrd run` takes one (try `mrd record`)"
             )
         sc = with_overrides(found[0], cost, corner_cutting, sensing_radius, max_steps)
-    result = run(sc, planner)
+    result = run(sc, planner, plans=False)  # paths are not printed
     summary = run_summary(result, sc.obstacles(), sc.model)
     if as_json:
         typer.echo(json.dumps(summary))
