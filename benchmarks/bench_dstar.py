@@ -1,24 +1,27 @@
-"""D* Lite timings on MovingAI maps: initial plan, incremental replan, from-scratch replan, C reference.
+"""D* Lite timings on MovingAI maps: initial plan, incremental replans, from-scratch replan, C reference.
 
-Run: ``python benchmarks/bench_dstar.py [--rows 15] [--repeats 3]``. Needs the MovingAI files in
+Run: ``python benchmarks/bench_dstar.py [--rows 15] [--repeats 5]``. Needs the MovingAI files in
 ../shared/benchmarks/movingai next to the repository. Prints a markdown table.
 
 For each map, ``--rows`` long scen rows are used (rows whose optimal length is in the file's top
-quarter, taken evenly spread in file order). Per row, each measurement is the best of ``--repeats``
-runs; the table shows the median over rows (ratios: the median of the per-row ratios).
+quarter, taken evenly spread in file order). Timing is ``time.process_time`` (CPU time); in each of
+``--repeats`` rounds every variant runs once, in turn (interleaved), each on a fresh state made outside
+the timing. Per row the median over rounds is kept; the table shows the median over rows and, in
+brackets, the spread (min-max over rows) of that per-row median.
 
 (a) initial plan: construct DStarLite + compute_shortest_path (construction allocates the flat arrays,
     which is part of what a first plan costs).
-(b) replan: after an (untimed) initial plan the robot moves one step along its path, then the path cell
-    3 cells ahead of its new position is blocked; timed is set_blocked + update() (km bump, rhs repair,
-    ComputeShortestPath), i.e. what a robot does when its sensor reports the obstacle.
-(c) from scratch: a new DStarLite on the changed map from the robot's new cell (construct + compute).
+(b) replan, one cell: after an (untimed) initial plan the robot moves one step along its path, then the
+    path cell 3 cells ahead of its new position is blocked; timed is set_blocked + update(). On open maps
+    an equally short way round usually exists ("longer" counts the rows where it did not), so this is
+    the cheap case a robot meets most often.
+(e) replan, forced detour: the same, but a wall of 7 cells across the path (the path cell 3 ahead and 3
+    cells to each side, perpendicular to the path there) is blocked, so the robot must go round.
+(c) from scratch: a new DStarLite on the map with the wall of (e), from the robot's new cell.
 (d) scipy.sparse.csgraph.dijkstra from the goal over the whole map (no early exit), on the same
     8-connected octile graph without corner cutting; the CSR matrix is built once outside the timing.
-    A compiled full-field search: a floor for what an interpreted single-query planner could hope for.
-Each row's (b) and (c) path costs are checked to agree, and (a) against (d). "longer after block" counts
-the rows where the blocked cell made the remaining path longer: on open maps an equally short way
-around usually exists, and then the replan only repairs a few vertices.
+Path costs of (e) and (c) are checked to agree, and (a) against (d). Also printed: expansions of (a),
+(e), (c) and microseconds per expansion of (a).
 """
 
 from __future__ import annotations
@@ -32,7 +35,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -49,7 +51,6 @@ BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movinga
 MAPS = ("Berlin_1_256", "den312d")
 MODEL = MoveModel("octile", corner_cutting=False)
 AHEAD = 3
-T = TypeVar("T")
 
 
 def build_csr(blocked: npt.NDArray[np.bool_]) -> csr_matrix:
@@ -73,25 +74,10 @@ def build_csr(blocked: npt.NDArray[np.bool_]) -> csr_matrix:
     return csr_matrix((np.concatenate(wts), (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
 
 
-def best_of(repeats: int, fn: Callable[[], object]) -> float:
-    """Shortest wall time of ``repeats`` calls (the least disturbed run)."""
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def best_of_prepared(repeats: int, setup: Callable[[], T], fn: Callable[[T], object]) -> float:
-    """Like best_of, but each call gets a fresh ``setup()`` result, made outside the timing."""
-    best = math.inf
-    for _ in range(repeats):
-        state = setup()
-        t0 = time.perf_counter()
-        fn(state)
-        best = min(best, time.perf_counter() - t0)
-    return best
+def cpu(fn: Callable[[], object]) -> float:
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def initial(blocked: npt.NDArray[np.bool_], start: Cell, goal: Cell) -> DStarLite:
@@ -105,19 +91,30 @@ class RowResult:
     length: float
     t_initial: float
     t_replan: float
+    t_detour: float
     t_scratch: float
     t_scipy: float
     exp_initial: int
-    exp_replan: int
+    exp_detour: int
     exp_scratch: int
-    detour: bool
-    """Whether blocking the cell made the remaining path longer (on open maps it often does not)."""
+    longer: bool
+    """Whether blocking the one cell of (b) made the remaining path longer."""
 
 
 def pick_rows(rows: list[ScenRow], k: int) -> list[ScenRow]:
     cut = float(np.quantile([r.optimal_length for r in rows], 0.75))
     long_rows = [r for r in rows if r.optimal_length >= cut]
     return [long_rows[i * len(long_rows) // k] for i in range(min(k, len(long_rows)))]
+
+
+def wall_across(path: list[Cell], k: int, blocked: npt.NDArray[np.bool_], half: int = 3) -> list[Cell]:
+    """The cell ``path[k]`` and ``half`` cells to each side of it, perpendicular to the path there."""
+    (x0, y0), (x1, y1) = path[k - 1], path[k]
+    dx, dy = x1 - x0, y1 - y0
+    px, py = -dy, dx  # perpendicular
+    h, w = blocked.shape
+    cells = [(x1 + j * px, y1 + j * py) for j in range(-half, half + 1)]
+    return [c for c in cells if 0 <= c[0] < w and 0 <= c[1] < h and c != path[-1]]
 
 
 def bench_row(
@@ -127,43 +124,47 @@ def bench_row(
     goal = row.goal
     base = initial(blocked, row.start, goal)
     path = base.path()
-    if len(path) < AHEAD + 3:  # the blocked cell must not be the goal
+    if len(path) < AHEAD + 4:  # the blocked cells must not reach the goal
         return None
-    robot, wall = path[1], path[1 + AHEAD]
+    robot, cell = path[1], path[1 + AHEAD]
+    wall = wall_across(path, 1 + AHEAD, blocked)
+    if goal in wall or robot in wall:
+        return None
     first_dir = DIRECTIONS.index((robot[0] - path[0][0], robot[1] - path[0][1]))
-    changed = blocked.copy()
-    changed[wall[1], wall[0]] = True
+    walled = blocked.copy()
+    for c in wall:
+        walled[c[1], c[0]] = True
+    goal_id = goal[1] * w + goal[0]
 
-    t_initial = best_of(repeats, lambda: initial(blocked, row.start, goal))
-
-    def prepared() -> DStarLite:
+    def moved() -> DStarLite:
         d = initial(blocked, row.start, goal)
         d.move_start(robot)
         return d
 
-    replanned: list[DStarLite] = []
-
-    def replan(d: DStarLite) -> None:
-        d.set_blocked(wall, True)
-        d.update()
-        replanned.append(d)
-
-    t_replan = best_of_prepared(repeats, prepared, replan)
-    t_scratch = best_of(repeats, lambda: initial(changed, robot, goal))
-    scratch = initial(changed, robot, goal)
-    inc = replanned[-1]
+    samples: dict[str, list[float]] = {k: [] for k in ("a", "b", "e", "c", "d")}
+    last: dict[str, DStarLite] = {}
+    for _ in range(repeats):  # one round: every variant once, in turn
+        samples["a"].append(cpu(lambda: last.__setitem__("a", initial(blocked, row.start, goal))))
+        d_b = moved()
+        samples["b"].append(cpu(lambda d=d_b: (d.set_blocked(cell, True), d.update())))
+        last["b"] = d_b
+        d_e = moved()
+        samples["e"].append(cpu(lambda d=d_e: (d.set_many(wall, True), d.update())))
+        last["e"] = d_e
+        samples["c"].append(cpu(lambda: last.__setitem__("c", initial(walled, robot, goal))))
+        samples["d"].append(cpu(lambda: dijkstra(graph, directed=True, indices=goal_id)))
+    inc, scratch = last["e"], last["c"]
     if abs(inc.path_cost - scratch.path_cost) > 1e-9:
         raise SystemExit(f"row {row.index}: replan cost {inc.path_cost} != from-scratch {scratch.path_cost}")
-
-    goal_id = goal[1] * w + goal[0]
-    t_scipy = best_of(repeats, lambda: dijkstra(graph, directed=True, indices=goal_id))
     field = dijkstra(graph, directed=True, indices=goal_id)
     if abs(field[row.start[1] * w + row.start[0]] - base.path_cost) > 1e-6:
         raise SystemExit(f"row {row.index}: scipy and D* Lite disagree on the initial cost")
+    med = statistics.median
+    remaining = base.path_cost - MODEL.step_cost(first_dir)
     return RowResult(
-        base.path_cost, t_initial, t_replan, t_scratch, t_scipy,
-        base.last_expansions, inc.last_expansions, scratch.last_expansions,
-        scratch.path_cost > base.path_cost - MODEL.step_cost(first_dir) + 1e-9,
+        base.path_cost, med(samples["a"]), med(samples["b"]), med(samples["e"]), med(samples["c"]),
+        med(samples["d"]), base.last_expansions, inc.last_expansions, scratch.last_expansions,
+        last["b"].path_cost > remaining + 1e-9,
     )  # fmt: skip
 
 
@@ -171,32 +172,37 @@ def table_row(name: str, size: str, results: list[RowResult]) -> str:
     med = statistics.median
 
     def ms(values: list[float]) -> str:
-        return f"{1000 * med(values):.2f}"
+        return f"{1000 * med(values):.2f} [{1000 * min(values):.2f}-{1000 * max(values):.2f}]"
 
-    detours = sum(r.detour for r in results)
+    def ratio(values: list[float]) -> str:
+        return f"{med(values):.1f} [{min(values):.1f}-{max(values):.1f}]"
+
+    rs = results
+    us_per_exp = [1e6 * r.t_initial / max(r.exp_initial, 1) for r in rs]
     return (
-        f"| {name} | {size} | {len(results)} | {med([r.length for r in results]):.1f} | {detours} "
-        f"| {ms([r.t_initial for r in results])} | {ms([r.t_replan for r in results])} "
-        f"| {ms([r.t_scratch for r in results])} "
-        f"| {med([r.t_scratch / r.t_replan for r in results]):.1f} "
-        f"| {ms([r.t_scipy for r in results])} | {med([r.t_initial / r.t_scipy for r in results]):.1f} "
-        f"| {med([r.exp_initial for r in results]):.0f} / {med([r.exp_replan for r in results]):.0f} "
-        f"/ {med([r.exp_scratch for r in results]):.0f} |"
+        f"| {name} | {size} | {len(rs)} | {med([r.length for r in rs]):.1f} | {sum(r.longer for r in rs)} "
+        f"| {ms([r.t_initial for r in rs])} | {ms([r.t_replan for r in rs])} "
+        f"| {ms([r.t_detour for r in rs])} "
+        f"| {ms([r.t_scratch for r in rs])} | {ratio([r.t_scratch / r.t_detour for r in rs])} "
+        f"| {ms([r.t_scipy for r in rs])} | {ratio([r.t_initial / r.t_scipy for r in rs])} "
+        f"| {med([r.exp_initial for r in rs]):.0f} / {med([r.exp_detour for r in rs]):.0f} "
+        f"/ {med([r.exp_scratch for r in rs]):.0f} | {med(us_per_exp):.1f} |"
     )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0] if __doc__ else None)
     parser.add_argument("--rows", type=int, default=15, help="scen rows per map (default 15)")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per measurement, best kept (default 3)")
+    parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds, median kept (default 5)")
     args = parser.parse_args()
     if not (BENCH / "maps").is_dir():
         sys.exit(f"MovingAI benchmark files not found at {BENCH} (expected ../shared next to the repository)")
 
     lines = [
-        "| map | size | rows | median length | longer after block | (a) initial ms | (b) replan ms "
-        "| (c) scratch ms | (c)/(b) | (d) scipy ms | (a)/(d) | expansions a / b / c |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| map | size | rows | median length | (b) longer | (a) initial ms | (b) replan 1 cell ms "
+        "| (e) replan detour ms | (c) scratch ms | (c)/(e) | (d) scipy ms | (a)/(d) "
+        "| expansions a / e / c | (a) us/expansion |",
+        "|" + " --- |" * 14,
     ]
     for name in MAPS:
         grid = read_map(BENCH / "maps" / f"{name}.map")
@@ -212,8 +218,9 @@ def main() -> None:
     print("\n".join(lines))
     print(
         f"\nPython {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
-        f"{platform.machine()}; best of {args.repeats} per row, median over rows; robot moved 1 step, "
-        f"then the path cell {AHEAD} ahead of it was blocked."
+        f"{platform.machine()}; CPU time, {args.repeats} interleaved rounds, median per row, median "
+        f"[min-max] over rows; robot moved 1 step, then (b) the path cell {AHEAD} ahead of it, (e) a "
+        "7-cell wall across the path there was blocked."
     )
 
 
