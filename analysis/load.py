@@ -416,27 +416,38 @@ def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], 
     return {c: np.concatenate([b[c] for b in blocks]) for c in PLANNER_COLUMNS[1:]}
 
 
+def _event_columns(p: Path, entity: str, e: _Entity, components: Sequence[str]) -> tuple[Columns, Any]:
+    """The per-instance lists of an event entity (one row per step, N instances), and their counts."""
+    data: Columns = {}
+    lengths = None
+    for c in components:
+        values, ls = e.lists(c)
+        if lengths is None:
+            lengths = ls
+        elif not np.array_equal(lengths, ls):
+            raise RecordingError(p, f"{entity} components have different instance counts")
+        data[c] = values
+    assert lengths is not None
+    return data, lengths
+
+
+def _robot_indices(p: Path, what: str, values: Any, index: dict[str, int]) -> npt.NDArray[np.int64]:
+    try:
+        return np.array([index[str(v)] for v in values], dtype=np.int64)
+    except KeyError as exc:
+        raise RecordingError(p, f"{what} names unknown robot {exc.args[0]!r}") from None
+
+
 def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
     ent = temporal.get("/events/conflicts")
     if ent is None:
         return {}
     e = _Entity(ent)
     index = {rid: i for i, rid in enumerate(ids)}
-    data: Columns = {}
-    lengths = None
-    for c in (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells"):
-        values, ls = e.lists(c)
-        if lengths is None:
-            lengths = ls
-        elif not np.array_equal(lengths, ls):
-            raise RecordingError(p, "/events/conflicts components have different instance counts")
-        data[c] = values
-    assert lengths is not None
+    cols = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells")
+    data, lengths = _event_columns(p, "/events/conflicts", e, cols)
     for c in (n.HIGHER, n.LOWER, n.TARGET):
-        try:
-            data[c] = np.array([index[str(v)] for v in data[c]], dtype=np.int64)
-        except KeyError as exc:
-            raise RecordingError(p, f"conflict names unknown robot {exc.args[0]!r}") from None
+        data[c] = _robot_indices(p, "conflict", data[c], index)
     data["n_cells"] = np.asarray(data["n_cells"], dtype=np.int64)
     return {n.STEP: np.repeat(e.steps, lengths), **data}
 
@@ -446,22 +457,10 @@ def _escape_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBat
     if ent is None:
         return {}
     e = _Entity(ent)
-    index = {rid: i for i, rid in enumerate(ids)}
-    index[""] = -1
-    data: Columns = {}
-    lengths = None
-    for c in (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS):
-        values, ls = e.lists(c)
-        if lengths is None:
-            lengths = ls
-        elif not np.array_equal(lengths, ls):
-            raise RecordingError(p, "/events/escapes components have different instance counts")
-        data[c] = values
-    assert lengths is not None
-    try:
-        data[n.TRIGGER] = np.array([index[str(v)] for v in data[n.TRIGGER]], dtype=np.int64)
-    except KeyError as exc:
-        raise RecordingError(p, f"escape names unknown robot {exc.args[0]!r}") from None
+    index = {rid: i for i, rid in enumerate(ids)} | {"": -1}
+    cols = (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS)
+    data, lengths = _event_columns(p, "/events/escapes", e, cols)
+    data[n.TRIGGER] = _robot_indices(p, "escape", data[n.TRIGGER], index)
     groups = data.pop("group")
     data[n.GROUP_SIZE] = np.array([len(str(g).split(",")) if g else 0 for g in groups], dtype=np.int64)
     data[n.PLAN_STEPS] = np.asarray(data[n.PLAN_STEPS], dtype=np.int64)
