@@ -304,6 +304,7 @@ class DStarLite:
         if self._pending:
             self._km += self._h(self._last, self._start)
             self._last = self._start
+            self.version += 1  # rhs values change even if no vertex is expanded
             affected: set[int] = set()
             for s in self._pending:
                 affected.add(s)

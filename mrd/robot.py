@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from mrd.dstar_fast import make_dstar
 from mrd.dstar_lite import DStarLite
 from mrd.events import AuvCell, DStarKeys
 from mrd.grid import OBSTACLE, UNKNOWN, Cell
@@ -28,7 +29,7 @@ class RobotAgent:
         self.pos: Cell = spec.start
         self.heading: Heading = snap_heading(spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1])
         self.belief: npt.NDArray[np.uint8] = scenario.initial_belief().states.copy()
-        self.dstar = DStarLite(
+        self.dstar: DStarLite = make_dstar(
             self.belief == OBSTACLE, spec.start, spec.goal, scenario.model, tie_break or SmallestTurn()
         )
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing

@@ -1,0 +1,178 @@
+"""``FastDStarLite``: ``mrd.dstar_lite.DStarLite`` with its search state in numpy arrays and its loops
+compiled (``mrd.dstar_kernel``, numba). Same API, same results: the reference class stays the oracle.
+
+``make_dstar`` picks it unless numba cannot be imported or ``MRD_KERNEL=python`` is set (then the
+reference runs). The first call in a process compiles the kernel, or loads it from numba's on-disk cache
+(``__pycache__`` beside the module) in well under a second.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from mrd.dstar_lite import DStarLite
+from mrd.grid import Cell
+from mrd.moves import Heading, MoveModel, TieBreak
+
+try:  # numba is a dependency; a platform without it still runs the reference
+    from mrd import dstar_kernel as _k
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    _k = None  # type: ignore[assignment]
+
+IntArray = npt.NDArray[np.int64]
+
+
+def kernel_available() -> bool:
+    return _k is not None and os.environ.get("MRD_KERNEL", "") != "python"
+
+
+def make_dstar(
+    blocked: npt.ArrayLike, start: Cell, goal: Cell, model: MoveModel | None = None,
+    tie_break: TieBreak | None = None,
+) -> DStarLite:  # fmt: skip
+    """The fastest available D* Lite for one robot (see the module docstring)."""
+    if kernel_available():
+        return FastDStarLite(blocked, start, goal, model, tie_break)
+    return DStarLite(blocked, start, goal, model, tie_break)
+
+
+class FastDStarLite(DStarLite):
+    """``DStarLite`` on numpy arrays with compiled loops; every public method behaves identically."""
+
+    def __init__(
+        self, blocked: npt.ArrayLike, start: Cell, goal: Cell, model: MoveModel | None = None,
+        tie_break: TieBreak | None = None,
+    ) -> None:  # fmt: skip
+        if _k is None:  # pragma: no cover
+            raise RuntimeError("the compiled D* Lite kernel needs numba")
+        super().__init__(blocked, start, goal, model, tie_break)
+        n = len(self._g)
+        # the reference constructor leaves g = rhs = inf everywhere but rhs(goal) = 0, and the goal queued
+        self._ga: IntArray = np.full(n, _k.INF, dtype=np.int64)
+        self._ra: IntArray = np.full(n, _k.INF, dtype=np.int64)
+        self._ra[self._goal] = 0
+        self._qk1a: IntArray = np.zeros(n, dtype=np.int64)
+        self._qk2a: IntArray = np.zeros(n, dtype=np.int64)
+        self._inqa = np.zeros(n, dtype=np.uint8)
+        cap = 2 * n + 1024
+        self._hk1: IntArray = np.zeros(cap, dtype=np.int64)
+        self._hk2: IntArray = np.zeros(cap, dtype=np.int64)
+        self._hs: IntArray = np.zeros(cap, dtype=np.int64)
+        self._meta: IntArray = np.zeros(2, dtype=np.int64)
+        self._bl = np.frombuffer(bytes(self._blocked), dtype=np.uint8).copy()
+        self._blocked = self._bl  # type: ignore[assignment]  # the same array: set_blocked writes into it
+        for k1, k2, s in self._heap:  # the goal, pushed by the reference constructor
+            if self._inq[s] and self._qk1[s] == k1 and self._qk2[s] == k2:
+                _k.push(s, int(k1), int(k2), self._hk1, self._hk2, self._hs, self._meta, self._qk1a,
+                        self._qk2a, self._inqa)  # fmt: skip
+        # the reference's lists are not used from here on: empty them so that a missed override fails loudly
+        self._heap, self._g, self._rhs, self._qk1, self._qk2, self._inq = [], [], [], [], [], bytearray()
+        nb = self._nbrs
+        self._dirs = np.array([d for d, _o, _c, _a, _b in nb], dtype=np.int64)
+        self._offs = np.array([o for _d, o, _c, _a, _b in nb], dtype=np.int64)
+        self._costs = np.array([c for _d, _o, c, _a, _b in nb], dtype=np.int64)
+        self._ca = np.array([a for _d, _o, _c, a, _b in nb], dtype=np.int64)
+        self._cb = np.array([b for _d, _o, _c, _a, b in nb], dtype=np.int64)
+        self._orders: dict[Heading | None, IntArray] = {}
+
+    # ---- values --------------------------------------------------------------------------------
+    def _value(self, v: int) -> float:
+        return math.inf if v >= _k.INF else v / self._scale
+
+    def g(self, cell: Cell) -> float:
+        return self._value(int(self._ga[self._id(cell)]))
+
+    def rhs(self, cell: Cell) -> float:
+        return self._value(int(self._ra[self._id(cell)]))
+
+    @property
+    def path_cost(self) -> float:
+        return self._value(int(self._ra[self._start])) if self._start != self._goal else 0.0
+
+    @property
+    def queue_size(self) -> int:
+        return int(self._meta[1])
+
+    def _array_field(self, arr: IntArray) -> npt.NDArray[np.float64]:
+        out = np.where(arr >= _k.INF, np.inf, arr.astype(np.float64)).reshape(self.height + 2, self._wp)
+        return np.ascontiguousarray(out[1:-1, 1:-1]) / self._scale
+
+    def g_field(self) -> npt.NDArray[np.float64]:
+        return self._array_field(self._ga)
+
+    def rhs_field(self) -> npt.NDArray[np.float64]:
+        return self._array_field(self._ra)
+
+    def _key(self, s: int) -> tuple[float, float]:
+        g, r = int(self._ga[s]), int(self._ra[s])
+        m = g if g < r else r
+        if m >= _k.INF:
+            return (math.inf, math.inf)
+        return (m + self._h(self._start, s) + self._km, m)
+
+    def _top(self) -> tuple[float, float, int] | None:
+        if not _k.top(self._hk1, self._hk2, self._hs, self._meta, self._qk1a, self._qk2a, self._inqa):
+            return None
+        return (int(self._hk1[0]), int(self._hk2[0]), int(self._hs[0]))
+
+    # ---- search --------------------------------------------------------------------------------
+    def _state(self) -> tuple[Any, ...]:
+        return (self._hk1, self._hk2, self._hs, self._meta, self._qk1a, self._qk2a, self._inqa)
+
+    def update(self) -> int:
+        if not self._pending and self._settled:
+            return 0
+        if self._pending:
+            self._km += self._h(self._last, self._start)
+            self._last = self._start
+            pending = np.fromiter(self._pending, dtype=np.int64, count=len(self._pending))
+            self._pending.clear()
+            self.version += 1
+            _k.repair(pending, self._ga, self._ra, self._bl, self._offs, self._costs, self._ca, self._cb,
+                      self._goal, self._start, int(self._km), self._wp, self.height, self._hmode, self._scale,
+                      self._diag, *self._state())  # fmt: skip
+        return self.compute_shortest_path()
+
+    def compute_shortest_path(self) -> int:
+        expanded = int(
+            _k.compute_shortest_path(self._ga, self._ra, self._bl, self._offs, self._costs, self._ca,
+                                     self._cb, self._goal, self._start, int(self._km), self._wp, self._hmode,
+                                     self._scale, self._diag, *self._state())
+        )  # fmt: skip
+        self.expansions += expanded
+        self.last_expansions = expanded
+        if expanded:
+            self.version += 1
+        self._settled = True
+        return expanded
+
+    # ---- moving along the plan -----------------------------------------------------------------
+    def best_successors(self, cell: Cell | None = None) -> list[tuple[Heading, Cell, float]]:
+        s = self._start if cell is None else self._id(cell)
+        blocked, g = self._blocked, self._ga
+        out: list[tuple[Heading, Cell, float]] = []
+        if blocked[s]:
+            return out
+        for d, off, cost, ca, cb in self._nbrs:
+            t = s + off
+            if blocked[t] or (ca and (blocked[s + ca] or blocked[s + cb])):
+                continue
+            gt = int(g[t])
+            out.append((d, self._cell(t), math.inf if gt >= _k.INF else (cost + gt) / self._scale))
+        return out
+
+    def _argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
+        order = self._orders.get(heading)
+        if order is None:
+            order = np.asarray(list(self.tie_break.order(heading)), dtype=np.int64)
+            self._orders[heading] = order
+        t, d = _k.argmin(s, self._ga, self._bl, self._offs, self._costs, self._ca, self._cb, self._dirs,
+                         order)  # fmt: skip
+        if t < 0:
+            return None
+        return int(t), int(d)
