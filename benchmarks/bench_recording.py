@@ -4,7 +4,9 @@ Run: ``python benchmarks/bench_recording.py [--repeats 7] [--agents 20]``. Needs
 ../shared/benchmarks/movingai next to the repository (random-32-32-10 with random-1, unit cost).
 Prints a markdown table.
 
-Each measurement is one whole ``record_run(iter_run(scenario), recorder)``: planning plus, for Rerun,
+Each measurement is one whole ``record_run(iter_run(scenario), recorder)``, the planner set up as ``mrd
+record`` sets it up for that detail (planned paths only where they are recorded; the null recorder's run
+builds none, as ``mrd run``): planning plus, for Rerun,
 creating the stream, writing the file, closing it (footer) and renaming it into place. The recorders take
 turns within each repetition so that drift on a busy machine hits them alike; the table shows medians.
 Both wall time and the process's CPU time (all its threads) are reported: on a shared machine the CPU
@@ -31,6 +33,7 @@ from pathlib import Path
 
 import rerun as rr
 from mrd.recorders import NullRecorder, Recorder, RerunRecorder, record_run
+from mrd.recorders.rerun_recorder import records_plans
 
 from mrd.scenario import Scenario, movingai_scenario
 from mrd.simulate import iter_run
@@ -40,11 +43,11 @@ MAP = MOVINGAI / "maps" / "random-32-32-10.map"
 SCEN = MOVINGAI / "scen" / "random-32-32-10-random-1.scen"
 
 
-def timed(sc: Scenario, recorder: Recorder, capture: bool) -> tuple[float, float, int]:
+def timed(sc: Scenario, recorder: Recorder, capture: bool, plans: bool) -> tuple[float, float, int]:
     """Wall time and CPU time of the whole process (all threads: Rerun encodes and writes in its own)."""
     gc.collect()
     c0, t0 = time.process_time(), time.perf_counter()
-    end = record_run(iter_run(sc, capture_fields=capture), recorder)
+    end = record_run(iter_run(sc, capture_fields=capture, plans=plans), recorder)
     return time.perf_counter() - t0, time.process_time() - c0, end.steps
 
 
@@ -65,21 +68,23 @@ def main() -> int:
         def rerun_case(detail: str) -> Callable[[], Recorder]:
             return lambda: RerunRecorder(out / f"{detail}.rrd", detail=detail)
 
-        cases: dict[str, tuple[Callable[[], Recorder], bool]] = {
-            "null": (NullRecorder, False),
-            "summary": (rerun_case("summary"), False),
-            "standard": (rerun_case("standard"), False),
-            "full": (rerun_case("full"), True),
-            "null + fields": (NullRecorder, True),
+        # (recorder, capture g/rhs fields, build planned paths): as `mrd record --detail` sets the planner
+        # up; the null recorder runs the planner as `mrd run` does (no paths)
+        cases: dict[str, tuple[Callable[[], Recorder], bool, bool]] = {
+            "null": (NullRecorder, False, False),
+            "summary": (rerun_case("summary"), False, records_plans("summary")),
+            "standard": (rerun_case("standard"), False, records_plans("standard")),
+            "full": (rerun_case("full"), True, records_plans("full")),
+            "null + fields": (NullRecorder, True, False),
         }
         warm: dict[str, float] = {}
-        for name, (make, capture) in cases.items():
-            warm[name], _, steps = timed(sc, make(), capture)
+        for name, (make, capture, plans) in cases.items():
+            warm[name], _, steps = timed(sc, make(), capture, plans)
         times: dict[str, list[float]] = {name: [] for name in cases}
         cpu: dict[str, list[float]] = {name: [] for name in cases}
         for _ in range(args.repeats):
-            for name, (make, capture) in cases.items():
-                dt, dc, steps = timed(sc, make(), capture)
+            for name, (make, capture, plans) in cases.items():
+                dt, dc, steps = timed(sc, make(), capture, plans)
                 times[name].append(dt)
                 cpu[name].append(dc)
                 if name in ("summary", "standard", "full"):

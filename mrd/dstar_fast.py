@@ -79,6 +79,7 @@ class FastDStarLite(DStarLite):
         self._ca = np.array([a for _d, _o, _c, a, _b in nb], dtype=np.int64)
         self._cb = np.array([b for _d, _o, _c, _a, b in nb], dtype=np.int64)
         self._orders: dict[Heading | None, IntArray] = {}
+        self._order_table: IntArray | None = None  # rows: headings 0..7, then None (for the compiled path)
 
     # ---- values --------------------------------------------------------------------------------
     def _value(self, v: int) -> float:
@@ -176,3 +177,15 @@ class FastDStarLite(DStarLite):
         if t < 0:
             return None
         return int(t), int(d)
+
+    def path(self, heading: Heading | None = None, max_len: int | None = None) -> list[Cell]:
+        if not self.has_path:
+            return []
+        if self._order_table is None:
+            rows = [list(self.tie_break.order(h)) for h in (*range(8), None)]
+            self._order_table = np.asarray(rows, dtype=np.int64)
+        limit = max_len if max_len is not None else self.width * self.height + 1
+        h = 8 if heading is None else heading % 8
+        ids = _k.path(self._start, self._goal, h, limit, self._ga, self._bl, self._offs, self._costs,
+                      self._ca, self._cb, self._dirs, self._order_table)  # fmt: skip
+        return [self._cell(int(s)) for s in ids]

@@ -267,3 +267,23 @@ def argmin(
         if tgt[d] >= 0 and vals[d] == best:
             return tgt[d], d
     return -1, -1
+
+
+@njit(cache=True)
+def path(
+    s: int, goal: int, heading: int, limit: int, g: I64, blocked: U8, offs: I64, costs: I64, ca: I64,
+    cb: I64, dirs: I64, orders: I64,
+) -> I64:  # fmt: skip
+    """Cell ids of the greedy path from ``s`` (included) towards ``goal``, at most ``limit`` of them;
+    ``orders[h]`` is the tie-break order for heading h (row 8: no heading), the heading following the path."""
+    out = np.empty(limit, dtype=np.int64)
+    out[0] = s
+    n = 1
+    while s != goal and n < limit:
+        t, d = argmin(s, g, blocked, offs, costs, ca, cb, dirs, orders[heading])
+        if t < 0:
+            break
+        s, heading = t, d
+        out[n] = s
+        n += 1
+    return out[:n]

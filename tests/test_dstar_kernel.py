@@ -28,7 +28,7 @@ def _same(a: DStarLite, b: DStarLite) -> None:
     assert a.queue_size == b.queue_size and a.km == b.km
     for heading in (None, *range(8)):
         assert a.next_move(heading) == b.next_move(heading)
-    assert a.path(3, 40) == b.path(3, 40)
+    assert a.path(3, 40) == b.path(3, 40) and a.path() == b.path() and a.path(None, 2) == b.path(None, 2)
     assert a.best_successors() == b.best_successors()
 
 
