@@ -493,10 +493,12 @@ class RerunRecorder:
             if standard:
                 self._buffer_standard(t, rs, b)
         self._last_headings = [_heading_after(rs) for rs in robots]
-        if record.escapes:
-            self._buffer_escapes(t, record)
         if standard:
             self._buffer_events(t, record)
+        if record.conflicts:
+            self._buffer_conflicts(t, record)
+        if record.escapes:
+            self._buffer_escapes(t, record)
         if self._fields:
             self._buffer_fields(t, record)
         if len(run.steps) >= self.flush_every:
@@ -640,17 +642,19 @@ class RerunRecorder:
             run.sensed_n.append(len(known))
             run.sensed_x.extend(cell[0] for cell in known)
             run.sensed_y.extend(cell[1] for cell in known)
-        if record.conflicts:
-            run.conf_steps.append(t)
-            run.conf_n.append(len(record.conflicts))
-            for ev in record.conflicts:
-                hi, lo, tg = ids[ev.higher], ids[ev.lower], ids[ev.target]
-                run.conf.append((ev.kind, hi, lo, tg, ev.template, len(ev.cells)))
-                self._log(
-                    t,
-                    f"step {t}: {ev.kind} {hi} > {lo}: {ev.template} ({len(ev.cells)} cells) for {tg}",
-                    "WARN",
-                )
+
+    def _buffer_conflicts(self, t: int, record: StepRecord) -> None:
+        """Conflict events are kept at every detail level (they are small, and half of what analysis
+        reports); their log lines only from standard on."""
+        run, ids = self._run, self._ids
+        run.conf_steps.append(t)
+        run.conf_n.append(len(record.conflicts))
+        for ev in record.conflicts:
+            hi, lo, tg = ids[ev.higher], ids[ev.lower], ids[ev.target]
+            run.conf.append((ev.kind, hi, lo, tg, ev.template, len(ev.cells)))
+            if self._standard:
+                text = f"step {t}: {ev.kind} {hi} > {lo}: {ev.template} ({len(ev.cells)} cells) for {tg}"
+                self._log(t, text, "WARN")
 
     def _buffer_escapes(self, t: int, record: StepRecord) -> None:
         """Escape events are kept at every detail level: they are few and say why robots moved."""
@@ -805,6 +809,16 @@ class RerunRecorder:
                         at_move.add(f"/metrics/{name}/{metric}", SERIES_COLORS, colors[i])
             at_move.send(rec)
 
+        if run.conf_steps:
+            cols = Columns(run.conf_steps)
+            counts = cols.offsets(run.conf_n)
+            kind, higher, lower, target, template, n_cells = zip(*run.conf, strict=True)
+            conflicts = "/events/conflicts"
+            for key, vals in (("type", kind), ("higher", higher), ("lower", lower), ("target", target),
+                              ("template", template)):  # fmt: skip
+                cols.add(conflicts, Comp(key), strs(vals), counts)
+            cols.add(conflicts, Comp("n_cells"), ints(n_cells), counts)
+            cols.send(rec)
         if run.esc_steps:
             cols = Columns(run.esc_steps)
             counts = cols.offsets(run.esc_n)
@@ -850,16 +864,6 @@ class RerunRecorder:
             cols.add(sensed, BOXES_HALF, vec2(np.full((k, 2), 0.4, dtype=np.float32)), counts)
             cols.add(sensed, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
             cols.add(sensed, BOXES_COLORS, pa.array([rgba(SENSED_COLOR)] * k, pa.uint32()), counts)
-            cols.send(rec)
-        if run.conf_steps:
-            cols = Columns(run.conf_steps)
-            counts = cols.offsets(run.conf_n)
-            kind, higher, lower, target, template, n_cells = zip(*run.conf, strict=True)
-            conflicts = "/events/conflicts"
-            for key, vals in (("type", kind), ("higher", higher), ("lower", lower), ("target", target),
-                              ("template", template)):  # fmt: skip
-                cols.add(conflicts, Comp(key), strs(vals), counts)
-            cols.add(conflicts, Comp("n_cells"), ints(n_cells), counts)
             cols.send(rec)
         if run.log_steps:
             cols = Columns(run.log_steps)

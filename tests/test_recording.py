@@ -288,15 +288,29 @@ def test_fast_columns_are_what_rerun_archetypes_write(tmp_path: Path) -> None:
 # ---------------------------------------------------------------- detail levels
 
 
-def test_summary_has_positions_and_moves_only(tmp_path: Path) -> None:
+def test_summary_has_positions_moves_and_events_only(tmp_path: Path) -> None:
     path = tmp_path / "s.rrd"
     res = record("paper/cst3-n", path, detail="summary")
     paths = entity_paths(path)
-    assert not any(p.endswith("/dstar") or p.startswith(("/events", "/metrics")) for p in paths)
+    events = {p for p in paths if p.startswith("/events")}
+    assert events == {"/events/conflicts"}  # no log; no escapes in this scene
+    assert not any(p.endswith("/dstar") or p.startswith("/metrics") for p in paths)
     assert not any(p.endswith(("/auv", "/path")) for p in paths)
     assert len(rows(path, "/world/robots", "Points2D:positions")) == res.end.steps + 1
     for rid in res.start.robot_ids:
         assert len(rows(path, f"/robots/{rid}/move", "action")) == res.end.steps
+
+
+def test_summary_recordings_give_analysis_every_conflict(tmp_path: Path) -> None:
+    """Batches record at summary detail: their analysis must count the conflicts, not print 0."""
+    from mrd.analysis.report import analyze_files
+
+    path = tmp_path / "s.rrd"
+    res = record("paper/demo", path, detail="summary")
+    want = sum(len(s.conflicts) for s in res.steps)
+    assert want > 0
+    a = analyze_files([path])
+    assert int(a.run_table["conflicts"].iloc[0]) == want == len(a.loaded.conflicts)
 
 
 def test_full_adds_g_and_rhs_fields(tmp_path: Path) -> None:
