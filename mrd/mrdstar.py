@@ -72,6 +72,8 @@ class MRDStarLite(GridPlanner):
         escape_after: int = STALL_STEPS,
     ) -> None:
         super().__init__(scenario, capture_fields)
+        for r in self.robots:
+            r.keep_plans = True  # among exact ties, keep the previous plan (section 3.4)
         self.templates = templates
         self.avoid_crossings = avoid_crossings
         self.parked_as_obstacles = parked_as_obstacles

@@ -35,6 +35,8 @@ class RobotAgent:
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
         self.status = AT_GOAL if spec.start == spec.goal else ACTIVE
+        self.keep_plans = False
+        """Set by the MR-D* Lite planners: ``keep`` is tracked (docs/decisions.md, plans kept among ties)."""
         self.keep: Cell | None = None
         """The next cell of the plan the robot followed last step: among equally good successors it
         wins (the paper's "the paths of robots remain unchanged", section 3.4)."""
@@ -138,7 +140,8 @@ class RobotAgent:
 
     # ---- move ----------------------------------------------------------------------------------
     def advance(self, cell: Cell) -> None:
-        plan = self.dstar.path(self.heading, 3) if self.status == ACTIVE and self.forced is None else []
+        keeps = self.keep_plans and self.status == ACTIVE and self.forced is None
+        plan = self.dstar.path(self.heading, 3) if keeps else []
         self.keep = plan[2] if len(plan) == 3 and plan[1] == cell else None
         if cell != self.pos:
             self.heading = direction_of(cell[0] - self.pos[0], cell[1] - self.pos[1])
