@@ -287,3 +287,25 @@ def path(
         out[n] = s
         n += 1
     return out[:n]
+
+
+@njit(cache=True)
+def bfs(goal: int, ptr: I64, idx: I64, unreachable: int) -> I64:
+    """Breadth-first moves to ``goal`` over a CSR neighbour list (``mrd.lacam.JointGraph``)."""
+    n = ptr.shape[0] - 1
+    dist = np.full(n, unreachable, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    dist[goal] = 0
+    queue[0] = goal
+    head, tail = 0, 1
+    while head < tail:
+        s = queue[head]
+        head += 1
+        ds = dist[s] + 1
+        for j in range(ptr[s], ptr[s + 1]):
+            t = idx[j]
+            if dist[t] == unreachable:
+                dist[t] = ds
+                queue[tail] = t
+                tail += 1
+    return dist

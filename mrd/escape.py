@@ -191,7 +191,8 @@ class EscapeLayer:
                 if occupant.get(c, -1) not in (-1, *group)
             }
         )
-        blocked_by_wall = self._crosses_walls(esc)
+        # the walls (the group's beliefs) change only when a group robot senses a new obstacle
+        blocked_by_wall = bool(self._discovered) and self._crosses_walls(esc)
         if not blockers and not blocked_by_wall and now == esc.plan[esc.k]:
             return
         cause = "blocked" if blockers else ("discovered" if blocked_by_wall else "off plan")

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from mrd.dstar_fast import kernel_available
 from mrd.moves import DIRECTIONS, MoveModel
 
 Config = tuple[int, ...]
@@ -82,7 +83,30 @@ class JointGraph:
     def distances(self, goal: int) -> list[int]:
         """Moves to ``goal`` from every cell (breadth-first; ``UNREACHABLE`` where there is no way).
 
-        Moves are symmetric, so a search from the goal gives the distance to it."""
+        Moves are symmetric, so a search from the goal gives the distance to it. Compiled when the
+        kernel is available (``mrd.dstar_kernel.bfs``); the loop below is its reference."""
+        if not self.open_cells[goal]:
+            return [UNREACHABLE] * (self.width * self.height)
+        if kernel_available():
+            from mrd import dstar_kernel
+
+            ptr, idx = self._csr()
+            return dstar_kernel.bfs(goal, ptr, idx, UNREACHABLE).tolist()  # type: ignore[no-any-return]
+        return self.distances_reference(goal)
+
+    def _csr(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        cached = self.__dict__.get("_csr_cache")
+        if cached is None:
+            lengths = [len(nb) for nb in self.neighbours]
+            ptr = np.zeros(len(lengths) + 1, dtype=np.int64)
+            np.cumsum(lengths, out=ptr[1:])
+            idx = np.fromiter((t for nb in self.neighbours for t in nb), dtype=np.int64, count=int(ptr[-1]))
+            cached = (ptr, idx)
+            object.__setattr__(self, "_csr_cache", cached)  # a cache on a frozen dataclass
+        return cached
+
+    def distances_reference(self, goal: int) -> list[int]:
+        """``distances`` in plain Python (the oracle of the compiled one)."""
         dist = [UNREACHABLE] * (self.width * self.height)
         if not self.open_cells[goal]:
             return dist

@@ -87,3 +87,16 @@ def test_kernel_matches_the_reference_step_by_step(problem: tuple, fixed_order: 
     if truth[here[1], here[0]]:
         return  # the robot stands on a cell blocked after it got there: no claim
     assert abs(b.path_cost - want) < 1e-6 or (b.path_cost == want == float("inf"))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(2, 10), st.integers(2, 10), st.integers(0, 2**32 - 1), st.booleans())
+def test_compiled_bfs_matches_the_reference(w: int, h: int, seed: int, cut: bool) -> None:
+    from mrd.lacam import JointGraph
+
+    rng = np.random.default_rng(seed)
+    walls = rng.random((h, w)) < 0.3
+    occupied = (rng.random((h, w)) < 0.1) & ~walls
+    graph = JointGraph.build(walls, occupied, MoveModel("unit", cut))
+    for goal in range(w * h):
+        assert graph.distances(goal) == graph.distances_reference(goal)
