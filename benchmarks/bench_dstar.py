@@ -42,6 +42,7 @@ import scipy
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from mrd.dstar_fast import FastDStarLite
 from mrd.dstar_lite import DStarLite
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS, MoveModel
@@ -80,8 +81,12 @@ def cpu(fn: Callable[[], object]) -> float:
     return time.process_time() - t0
 
 
+IMPL: type[DStarLite] = FastDStarLite
+"""What is timed: the compiled kernel robots use (default) or, with ``--impl python``, the reference."""
+
+
 def initial(blocked: npt.NDArray[np.bool_], start: Cell, goal: Cell) -> DStarLite:
-    d = DStarLite(blocked, start, goal, MODEL)
+    d = IMPL(blocked, start, goal, MODEL)
     d.compute_shortest_path()
     return d
 
@@ -194,7 +199,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0] if __doc__ else None)
     parser.add_argument("--rows", type=int, default=15, help="scen rows per map (default 15)")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds, median kept (default 5)")
+    parser.add_argument("--impl", choices=["fast", "python"], default="fast", help="kernel or reference")
     args = parser.parse_args()
+    global IMPL
+    IMPL = FastDStarLite if args.impl == "fast" else DStarLite
+    initial(np.zeros((2, 2), dtype=bool), (0, 0), (1, 1))  # load the compiled kernel before timing
     if not (BENCH / "maps").is_dir():
         sys.exit(f"MovingAI benchmark files not found at {BENCH} (expected ../shared next to the repository)")
 
@@ -217,7 +226,8 @@ def main() -> None:
         lines.append(table_row(name, f"{grid.width}x{grid.height}", results))
     print("\n".join(lines))
     print(
-        f"\nPython {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
+        f"\n{IMPL.__name__}; Python {platform.python_version()}, numpy {np.__version__}, "
+        f"scipy {scipy.__version__}, "
         f"{platform.machine()}; CPU time, {args.repeats} interleaved rounds, median per row, median "
         f"[min-max] over rows; robot moved 1 step, then (b) the path cell {AHEAD} ahead of it, (e) a "
         "7-cell wall across the path there was blocked."
