@@ -145,27 +145,12 @@ class FastDStarLite(DStarLite):
                                      self._cb, self._goal, self._start, int(self._km), self._wp, self._hmode,
                                      self._scale, self._diag, *self._state())
         )  # fmt: skip
-        self.expansions += expanded
-        self.last_expansions = expanded
-        if expanded:
-            self.version += 1
-        self._settled = True
-        return expanded
+        return self._searched(expanded)
 
     # ---- moving along the plan -----------------------------------------------------------------
-    def best_successors(self, cell: Cell | None = None) -> list[tuple[Heading, Cell, float]]:
-        s = self._start if cell is None else self._id(cell)
-        blocked, g = self._blocked, self._ga
-        out: list[tuple[Heading, Cell, float]] = []
-        if blocked[s]:
-            return out
-        for d, off, cost, ca, cb in self._nbrs:
-            t = s + off
-            if blocked[t] or (ca and (blocked[s + ca] or blocked[s + cb])):
-                continue
-            gt = int(g[t])
-            out.append((d, self._cell(t), math.inf if gt >= _k.INF else (cost + gt) / self._scale))
-        return out
+    def _g_internal(self, s: int) -> float:
+        v = int(self._ga[s])
+        return math.inf if v >= _k.INF else v
 
     def _argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
         order = self._orders.get(heading)

@@ -44,6 +44,13 @@ def _less(a1: int, a2: int, a3: int, b1: int, b2: int, b3: int) -> bool:
 
 
 @njit(cache=True)
+def _swap(hk1: I64, hk2: I64, hs: I64, i: int, j: int) -> None:
+    hk1[i], hk1[j] = hk1[j], hk1[i]
+    hk2[i], hk2[j] = hk2[j], hk2[i]
+    hs[i], hs[j] = hs[j], hs[i]
+
+
+@njit(cache=True)
 def _sift_down(hk1: I64, hk2: I64, hs: I64, n: int, i: int) -> None:
     while True:
         left = 2 * i + 1
@@ -54,9 +61,7 @@ def _sift_down(hk1: I64, hk2: I64, hs: I64, n: int, i: int) -> None:
         if right < n and _less(hk1[right], hk2[right], hs[right], hk1[left], hk2[left], hs[left]):
             m = right
         if _less(hk1[m], hk2[m], hs[m], hk1[i], hk2[i], hs[i]):
-            hk1[i], hk1[m] = hk1[m], hk1[i]
-            hk2[i], hk2[m] = hk2[m], hk2[i]
-            hs[i], hs[m] = hs[m], hs[i]
+            _swap(hk1, hk2, hs, i, m)
             i = m
         else:
             return
@@ -108,9 +113,7 @@ def push(
     while i > 0:  # sift up
         p = (i - 1) // 2
         if _less(hk1[i], hk2[i], hs[i], hk1[p], hk2[p], hs[p]):
-            hk1[i], hk1[p] = hk1[p], hk1[i]
-            hk2[i], hk2[p] = hk2[p], hk2[i]
-            hs[i], hs[p] = hs[p], hs[i]
+            _swap(hk1, hk2, hs, i, p)
             i = p
         else:
             break

@@ -370,6 +370,10 @@ class DStarLite:
                             rhs[s] = succ_min(s)
                         upd(s)
                 upd(u)
+        return self._searched(expanded)
+
+    def _searched(self, expanded: int) -> int:
+        """Bookkeeping after a ComputeShortestPath (shared with the compiled subclass)."""
         self.expansions += expanded
         self.last_expansions = expanded
         if expanded:
@@ -377,11 +381,15 @@ class DStarLite:
         self._settled = True
         return expanded
 
+    def _g_internal(self, s: int) -> float:
+        """g(s) in internal integer units (inf when unknown); the compiled subclass stores it elsewhere."""
+        return self._g[s]
+
     # ---- moving along the plan -----------------------------------------------------------------
     def best_successors(self, cell: Cell | None = None) -> list[tuple[Heading, Cell, float]]:
         """All legal successors of ``cell`` (default: the start) with c + g, in direction order."""
         s = self._start if cell is None else self._id(cell)
-        blocked, g = self._blocked, self._g
+        blocked, g = self._blocked, self._g_internal
         out: list[tuple[Heading, Cell, float]] = []
         if blocked[s]:
             return out
@@ -389,7 +397,7 @@ class DStarLite:
             t = s + off
             if blocked[t] or (ca and (blocked[s + ca] or blocked[s + cb])):
                 continue
-            out.append((d, self._cell(t), (cost + g[t]) / self._scale))
+            out.append((d, self._cell(t), (cost + g(t)) / self._scale))
         return out
 
     def _argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
