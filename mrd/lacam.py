@@ -123,15 +123,6 @@ class JointGraph:
         return dist
 
 
-def crossing_cells(u: int, v: int, width: int) -> tuple[int, int] | None:
-    """For a diagonal move u -> v, the other diagonal's two cells of the same 2x2 square; else None."""
-    uy, ux = divmod(u, width)
-    vy, vx = divmod(v, width)
-    if ux == vx or uy == vy:
-        return None
-    return (uy * width + vx, vy * width + ux)
-
-
 @dataclass
 class _Constraint:
     """A node of LaCAM's low-level search: robot ``who`` must go to ``where`` (plus the parent's)."""
@@ -174,12 +165,21 @@ class JointPlanner:
         size = graph.width * graph.height
         self._now = [self.nil] * size  # robot at a cell in the configuration being expanded
         self._next = [self.nil] * size  # robot that reserved a cell for the next configuration
+        w = graph.width
+        self._x = [s % w for s in range(size)]
+        self._y = [s // w for s in range(size)]
+        self._cands: dict[tuple[int, int], list[int]] = {}
 
     def _candidates(self, i: int, u: int) -> list[int]:
-        di = self.dist[i]
-        cands = [u, *self.graph.neighbours[u]]
-        # sorted() is stable: among equal distances, staying (first) then direction order
-        return sorted(cands, key=lambda v: di[v])
+        """Robot i's moves from u, best first: fixed for the whole search, so computed once."""
+        key = (i, u)
+        cands = self._cands.get(key)
+        if cands is None:
+            di = self.dist[i]
+            # sorted() is stable: among equal distances, staying (first) then direction order
+            cands = sorted([u, *self.graph.neighbours[u]], key=lambda v: di[v])
+            self._cands[key] = cands
+        return cands
 
     def _node(self, q: Config, parent: _Node | None) -> _Node:
         """PIBT's dynamic priorities (as in LaCAM2): +1 for every step a robot is away from its goal,
@@ -269,9 +269,10 @@ class JointPlanner:
         j = self._now[v]
         if j != self.nil and j != i and q_to[j] == u:
             return False  # swap
-        cross = crossing_cells(u, v, self.graph.width)
-        if cross is not None:
-            a, b = cross
+        xu, yu, xv, yv = self._x[u], self._y[u], self._x[v], self._y[v]
+        if xu != xv and yu != yv:  # a diagonal: the other diagonal of the square is a <-> b
+            w = self.graph.width
+            a, b = yu * w + xv, yv * w + xu
             ka, kb = self._now[a], self._now[b]
             if (ka != self.nil and q_to[ka] == b) or (kb != self.nil and q_to[kb] == a):
                 return False
