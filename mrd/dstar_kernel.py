@@ -22,7 +22,7 @@ I64 = npt.NDArray[np.int64]
 U8 = npt.NDArray[np.uint8]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def heuristic(a: int, b: int, wp: int, hmode: int, scale: int, diag: int) -> int:
     dx = abs(a % wp - b % wp)
     dy = abs(a // wp - b // wp)
@@ -34,7 +34,7 @@ def heuristic(a: int, b: int, wp: int, hmode: int, scale: int, diag: int) -> int
     return (hi - lo) * scale + lo * diag
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _less(a1: int, a2: int, a3: int, b1: int, b2: int, b3: int) -> bool:
     if a1 != b1:
         return a1 < b1
@@ -43,14 +43,14 @@ def _less(a1: int, a2: int, a3: int, b1: int, b2: int, b3: int) -> bool:
     return a3 < b3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _swap(hk1: I64, hk2: I64, hs: I64, i: int, j: int) -> None:
     hk1[i], hk1[j] = hk1[j], hk1[i]
     hk2[i], hk2[j] = hk2[j], hk2[i]
     hs[i], hs[j] = hs[j], hs[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sift_down(hk1: I64, hk2: I64, hs: I64, n: int, i: int) -> None:
     while True:
         left = 2 * i + 1
@@ -67,7 +67,7 @@ def _sift_down(hk1: I64, hk2: I64, hs: I64, n: int, i: int) -> None:
             return
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _heap_pop(hk1: I64, hk2: I64, hs: I64, meta: I64) -> None:
     n = meta[0] - 1
     meta[0] = n
@@ -93,7 +93,7 @@ def _compact(hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8
         _sift_down(hk1, hk2, hs, j, i)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def push(
     s: int, k1: int, k2: int, hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8
 ) -> None:
@@ -119,7 +119,7 @@ def push(
             break
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def top(hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8) -> bool:
     """Index 0 holds the smallest valid entry afterwards; returns False when the queue is empty."""
     while meta[0] > 0:
@@ -130,7 +130,7 @@ def top(hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8) -> 
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_vertex(
     s: int, g: I64, rhs: I64, start: int, km: int, wp: int, hmode: int, scale: int, diag: int,
     hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8,
@@ -144,7 +144,7 @@ def update_vertex(
         meta[1] -= 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def succ_min(s: int, g: I64, blocked: U8, offs: I64, costs: I64, ca: I64, cb: I64) -> int:
     if blocked[s]:
         return INF
