@@ -28,6 +28,11 @@ UNKNOWN = np.uint8(2)
 CellStates: TypeAlias = npt.NDArray[np.uint8]
 
 
+MAX_MAP_CELLS = 1 << 26
+"""Largest map mrd reads (width x height, e.g. 8192 x 8192): every robot keeps flat per-cell arrays, so a
+header that asks for more is refused before anything is allocated."""
+
+
 @dataclass(frozen=True)
 class Grid:
     """A rectangular grid of cell states (FREE, OBSTACLE, UNKNOWN), indexed ``[y, x]``.

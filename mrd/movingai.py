@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from mrd.errors import MapFormatError
-from mrd.grid import FREE, OBSTACLE, Cell, Grid
+from mrd.grid import FREE, MAX_MAP_CELLS, OBSTACLE, Cell, Grid
 
 MAP_CHARS: dict[str, np.uint8] = {
     ".": FREE,
@@ -123,6 +123,12 @@ def parse_map(text: str, source: str = "<string>") -> Grid:
         raise MapFormatError(f"unsupported map type {type_value!r} (only 'octile' exists)", source, type_line)
     height = _positive_int(header["height"][0], "height", source, header["height"][1])
     width = _positive_int(header["width"][0], "width", source, header["width"][1])
+    if width * height > MAX_MAP_CELLS:
+        raise MapFormatError(
+            f"a {width} x {height} map has more than the {MAX_MAP_CELLS:,} cells mrd supports",
+            source,
+            header["width"][1],
+        )
 
     rows = lines[map_line:]
     if len(rows) != height:

@@ -31,6 +31,7 @@ TRUTH_HIDDEN = np.uint8(2)
 DEFAULT_SENSING_RADIUS = 3
 """The paper's 48 cells around the robot: a 7x7 window."""
 DEFAULT_MAX_STEPS = 500
+INT64_MAX = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,10 @@ def validate_scenario(sc: Scenario) -> None:
         )
     if sc.max_steps < 1:
         raise ScenarioError(f"{where}max_steps must be at least 1, got {sc.max_steps}")
+    limits = (("seed", sc.seed), ("max_steps", sc.max_steps), ("sensing_radius", sc.sensing_radius))
+    for what, value in limits:
+        if not 0 <= value <= INT64_MAX:  # recordings and result tables store them as int64
+            raise ScenarioError(f"{where}{what} must be between 0 and {INT64_MAX}, got {value}")
     if not sc.robots:
         raise ScenarioError(f"{where}a scenario needs at least one robot")
     h, w = sc.truth.shape
@@ -214,7 +219,10 @@ def _parse_map_table(table: dict[str, Any], source: str, base_dir: Path | None) 
         hidden = np.zeros((grid.height, grid.width), dtype=bool)
     truth = np.where(grid.obstacles(), TRUTH_KNOWN, TRUTH_FREE).astype(np.uint8)
     truth[hidden] = TRUTH_HIDDEN
-    for k, value in enumerate(table.get("hidden", []), start=1):
+    extra = table.get("hidden", [])
+    if not isinstance(extra, list):
+        raise ScenarioError(f"{source}: map.hidden must be a list of [x, y] cells, got {extra!r}")
+    for k, value in enumerate(extra, start=1):
         x, y = _cell(value, f"map.hidden entry {k}", source)
         if not (0 <= x < grid.width and 0 <= y < grid.height):
             raise ScenarioError(f"{source}: map.hidden entry {k} ({x},{y}) is outside the map")
@@ -222,12 +230,20 @@ def _parse_map_table(table: dict[str, Any], source: str, base_dir: Path | None) 
     return truth
 
 
+def read_toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads``, with arrays nested too deeply for its recursive parser as a TOMLDecodeError."""
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError("values are nested too deeply") from None
+
+
 def read_scenario(path: str | Path) -> Scenario:
     p = Path(path)
     if not p.is_file():
         raise MrdError(f"{p}: no such scenario file")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        data = read_toml(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise MapFormatError(f"not valid TOML: {exc}", str(p)) from None
     except UnicodeDecodeError:

@@ -43,7 +43,7 @@ from typing import Any
 from mrd import __version__
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError, load_plugins
 from mrd.errors import MrdError
-from mrd.scenario import Scenario
+from mrd.scenario import Scenario, read_toml
 from mrd.validate import VIOLATION_KINDS
 
 OK, ERROR, TIMEOUT, CRASHED = "ok", "error", "timeout", "crashed"
@@ -288,7 +288,7 @@ def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
 def _map_name_of(path: Path, default: str) -> str:
     """The map's file stem when a scenario file takes its map from a file, else ``default``."""
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = read_toml(path.read_text(encoding="utf-8"))
         mf = data.get("map", {}).get("file")
     except (OSError, tomllib.TOMLDecodeError, AttributeError, UnicodeDecodeError):
         return default

@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 from mrd.builtin import datasets_root
 from mrd.errors import MrdError
+from mrd.scenario import read_toml
 
 Detail = Literal["none", "summary", "standard", "full"]
 DETAILS: tuple[str, ...] = ("none", "summary", "standard", "full")
@@ -174,7 +175,7 @@ def load_spec(name_or_path: str | os.PathLike[str]) -> BatchSpec:
     path = resolve_spec_path(name_or_path)
     src = str(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = read_toml(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(src, "", f"not valid TOML: {exc}") from None
     except UnicodeDecodeError:

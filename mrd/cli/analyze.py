@@ -53,7 +53,15 @@ def _files(paths: list[Path]) -> tuple[list[Path], set[Path]]:
         if not p.exists():
             raise fail(f"{p}: no such file or directory")
     explicit, found = find_recordings(paths)
-    files = [*explicit, *found]
+    files: list[Path] = []
+    seen: set[Path] = set()
+    for f in [*explicit, *found]:
+        key = f.resolve()
+        if key in seen:
+            typer.echo(f"note: {f} is named more than once; analysed once", err=True)
+            continue
+        seen.add(key)
+        files.append(f)
     if not files:
         raise fail(f"no .rrd files in {', '.join(map(str, paths))}")
     return files, set(explicit)

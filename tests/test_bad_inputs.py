@@ -1,0 +1,84 @@
+"""Reproducers of inputs that used to crash (tracebacks), each now one ``error:`` line and exit 2."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mrd.cli import main
+
+SCENE = """{head}
+[map]
+rows = ["...", "..."]
+{map_extra}
+[[robots]]
+start = [0, 0]
+goal = [2, 1]
+"""
+
+
+def _one_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    _out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert exc.value.code == 2 and len(lines) == 1 and lines[0].startswith("error: "), err
+    return lines[0]
+
+
+def test_a_map_header_asking_for_an_absurd_size_is_refused_before_allocating(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    m = tmp_path / "huge.map"
+    m.write_text("type octile\nheight 1\nwidth 99999999999999999999\nmap\n.\n")
+    assert "cells mrd supports" in _one_error(["path", str(m), "--start", "0,0", "--goal", "0,0"], capsys)
+
+
+def test_map_hidden_must_be_a_list(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "s.toml"
+    f.write_text(SCENE.format(head="", map_extra="hidden = 5"))
+    assert "map.hidden must be a list" in _one_error(["run", str(f)], capsys)
+
+
+@pytest.mark.parametrize("key", ["seed", "max_steps", "sensing_radius"])
+def test_integers_beyond_int64_are_refused(
+    key: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "s.toml"
+    f.write_text(SCENE.format(head=f"{key} = 9223372036854775808", map_extra=""))
+    assert key in _one_error(["record", str(f), "-o", str(tmp_path / "x.rrd")], capsys)
+    assert not list(tmp_path.glob("*.rrd"))
+
+
+def test_a_batch_seed_beyond_int64_fails_in_the_dry_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = tmp_path / "b.toml"
+    spec.write_text('scenarios = ["paper/demo"]\nplanners = ["mrdstar"]\nseeds = [9223372036854775808]\n')
+    assert "seed" in _one_error(["batch", str(spec), "--out", str(tmp_path / "out"), "--dry-run"], capsys)
+
+
+def test_deeply_nested_toml_is_a_clean_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "deep.toml"
+    f.write_text("a = " + "[" * 10_000 + "]" * 10_000 + "\n")
+    assert "nested too deeply" in _one_error(["run", str(f)], capsys)
+    assert "nested too deeply" in _one_error(
+        ["batch", str(f), "--out", str(tmp_path / "o"), "--dry-run"], capsys
+    )
+
+
+def test_the_same_recording_twice_is_analysed_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rrd = tmp_path / "d.rrd"
+    with pytest.raises(SystemExit) as exc:
+        main(["record", "paper/worked-example", "-o", str(rrd)])
+    assert exc.value.code == 0
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        main(["analyze", str(rrd), str(rrd), str(tmp_path), "--format", "json"])
+    out, err = capsys.readouterr()
+    assert exc.value.code == 0 and "analysed once" in err
+    assert len(json.loads(out)["runs"]) == 1
