@@ -100,3 +100,18 @@ def test_settings_override_a_scenario() -> None:
     assert data["steps"] == 3 and data["status"] == "max_steps"
     out = mrd("run", "paper/demo", "--sensing-radius", "0")
     assert out.returncode == 2 and "sensing_radius must be at least 1" in out.stderr
+
+
+def test_record_prints_the_run_outcome_like_run(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from mrd.cli import _register, app
+
+    _register()
+    out = tmp_path / "w.rrd"
+    r = CliRunner().invoke(app, ["record", "paper/worked-example", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    first = r.output.splitlines()[0]
+    assert first == "paper/worked-example with mrdstar: solved after 4 steps (2/2 robots at their goal)"
+    run_first = CliRunner().invoke(app, ["run", "paper/worked-example"]).output.splitlines()[0]
+    assert run_first == first

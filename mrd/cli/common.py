@@ -35,6 +35,13 @@ def scenarios_from_names(names: list[str]) -> list[Scenario]:
     return out
 
 
+def outcome_line(scenario: str, planner: str, status: str, steps: int, reached: int, robots: int) -> str:
+    """The one-line outcome of a run, as ``mrd run`` and ``mrd record`` print it."""
+    return (
+        f"{scenario} with {planner}: {status} after {steps} steps ({reached}/{robots} robots at their goal)"
+    )
+
+
 def check_planner(name: str) -> None:
     """Fail early (before any file is touched) on an unknown planner name."""
     from mrd.simulate import PLANNERS

@@ -30,11 +30,12 @@ from mrd.cli.common import (
     check_planner,
     is_pattern,
     movingai_from_options,
+    outcome_line,
     scenarios_from_names,
     with_overrides,
 )
 from mrd.errors import MrdError
-from mrd.events import StepRecord
+from mrd.events import RunEnd, StepRecord
 from mrd.recorders.base import Event
 from mrd.scenario import Scenario
 from mrd.simulate import PLANNERS
@@ -55,7 +56,7 @@ def _delayed(events: Iterator[Event], delay: float) -> Iterator[Event]:
             time.sleep(delay)
 
 
-def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> Path:
+def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> RunEnd:
     from mrd.recorders import RerunRecorder, record_run
     from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT, records_plans
     from mrd.simulate import iter_run
@@ -65,8 +66,8 @@ def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> Path:
     delay = float(os.environ.get("MRD_TEST_STEP_DELAY", "0") or 0)
     if delay > 0:
         events = _delayed(events, delay)
-    record_run(events, RerunRecorder(out, detail=detail))
-    return out
+    end: RunEnd = record_run(events, RerunRecorder(out, detail=detail))
+    return end
 
 
 @app.command("record")
@@ -126,7 +127,11 @@ def record_command(
         targets = _targets([j.name for j in jobs], output, folder_mode)
         if not folder_mode:
             current = jobs[0]
-            written.append(_record_one(current, targets[0], planner, detail))
+            end = _record_one(current, targets[0], planner, detail)
+            written.append(targets[0])
+            typer.echo(
+                outcome_line(current.name, planner, end.status, end.steps, sum(end.reached), len(end.reached))
+            )
             typer.echo(f"wrote {targets[0]}")
             typer.echo(f"open it with: mrd view {targets[0]} (or rerun {targets[0]})")
             return
@@ -140,13 +145,17 @@ def record_command(
             TextColumn("{task.description}"),
         ) as progress:
             task = progress.add_task("", total=len(jobs))
+            statuses: dict[str, int] = {}
             for job, target in zip(jobs, targets, strict=True):
                 current = job
                 progress.update(task, description=job.name)
-                written.append(_record_one(job, target, planner, detail))
+                end = _record_one(job, target, planner, detail)
+                written.append(target)
+                statuses[end.status] = statuses.get(end.status, 0) + 1
                 progress.advance(task)
             progress.update(task, description="done")
         folder = targets[0].parent
+        typer.echo(f"{planner}: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
         typer.echo(f"wrote {len(written)} recordings to {folder}/")
         typer.echo(f"open one with: mrd view {targets[0]} (or rerun {folder}/*.rrd)")
     except KeyboardInterrupt:

@@ -18,6 +18,7 @@ from mrd.cli.common import (
     STEPS_HELP,
     check_planner,
     movingai_from_options,
+    outcome_line,
     scenarios_from_names,
     with_overrides,
 )
@@ -102,7 +103,12 @@ def run_command(
     if as_json:
         typer.echo(json.dumps(summary))
         return
-    typer.echo(f"{summary['scenario']} with {planner}: {summary['status']} after {summary['steps']} steps")
+    reached = sum(1 for r in summary["robots"] if r["reached"])
+    typer.echo(
+        outcome_line(
+            summary["scenario"], planner, summary["status"], summary["steps"], reached, len(summary["robots"])
+        )
+    )
     typer.echo(f"{'robot':8} {'reached':8} {'moves':>6} {'length':>9}  start -> goal")
     for r in summary["robots"]:
         typer.echo(
