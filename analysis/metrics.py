@@ -427,15 +427,16 @@ def run_metrics(
     out = pd.DataFrame(
         {
             n.ROBOTS: grouped.size(),
-            n.SUCCESS: grouped[n.REACHED].all(),
+            n.SUCCESS: pd.NA,  # filled below from arrivals and the validator
+            n.REACHED_ALL: grouped[n.REACHED].all(),
             "_makespan": grouped[n.ARRIVAL_STEP].max(),
             "_soc": grouped[n.ARRIVAL_STEP].sum(min_count=1),
             n.SUM_OF_LENGTHS: grouped[n.LENGTH].sum(),
         }
     ).reindex(keys)
     out[n.STEPS_TAKEN] = steps.groupby(n.RUN)[n.STEP].max().reindex(keys).astype("Int64")
-    out[n.MAKESPAN] = out["_makespan"].astype("Int64").where(out[n.SUCCESS], pd.NA)
-    out[n.SUM_OF_COSTS] = out["_soc"].astype("Int64").where(out[n.SUCCESS], pd.NA)
+    out[n.MAKESPAN] = out["_makespan"].astype("Int64").where(out[n.REACHED_ALL], pd.NA)
+    out[n.SUM_OF_COSTS] = out["_soc"].astype("Int64").where(out[n.REACHED_ALL], pd.NA)
     out = out.drop(columns=["_makespan", "_soc"])
     out.index.name = n.RUN
     out = out.reset_index()
@@ -444,6 +445,10 @@ def run_metrics(
         viol = violations(steps, maps, runs)
     if viol is not None:
         out = out.merge(collision_counts(viol, keys), on=n.RUN, how="left")
+        clean = out[list(n.COLLISION_COLS)].sum(axis=1) == 0
+        out[n.SUCCESS] = (out[n.REACHED_ALL] & clean).astype(bool)
+    else:  # without the map there is no validator verdict: success is unknown, not assumed
+        out[n.SUCCESS] = pd.array([pd.NA] * len(out), dtype="boolean")
 
     if conflicts is not None and not conflicts.empty:
         counts = conflicts.groupby([n.RUN, n.TYPE]).size().rename("count").reset_index()

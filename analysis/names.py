@@ -114,6 +114,7 @@ CONFLICT_COLS: tuple[str, ...] = tuple(conflict_col(k) for k in CONFLICT_KINDS)
 
 # ---- per-run metrics -----------------------------------------------------------------------------------
 SUCCESS = "success"
+REACHED_ALL = "reached_all"
 MAKESPAN = "makespan"
 SUM_OF_COSTS = "sum_of_costs"
 SUM_OF_LENGTHS = "sum_of_lengths"
@@ -200,14 +201,21 @@ METRICS: tuple[Metric, ...] = (
     ),
     Metric(ROBOTS, "run", "count", "Robots in the run."),
     Metric(STEPS_TAKEN, "run", "steps", "T: the number of recorded steps (trajectories hold T + 1 cells)."),
-    Metric(SUCCESS, "run", "bool", "Every robot reached its goal."),
-    Metric(MAKESPAN, "run", "steps", "max arrival_step over robots; empty unless success."),
+    Metric(
+        SUCCESS,
+        "run",
+        "bool",
+        "Every robot reached its goal and the validator found no violation of any kind (the MAPF "
+        "convention: a solution is collision-free); empty when the map is unknown.",
+    ),
+    Metric(REACHED_ALL, "run", "bool", "Every robot reached its goal, collisions or not."),
+    Metric(MAKESPAN, "run", "steps", "max arrival_step over robots; empty unless reached_all."),
     Metric(
         SUM_OF_COSTS,
         "run",
         "steps",
         "Sum of arrival_step over robots (time-based sum of costs: waits before arrival count, "
-        "staying at the goal afterwards does not); empty unless success.",
+        "staying at the goal afterwards does not); empty unless reached_all.",
     ),
     Metric(SUM_OF_LENGTHS, "run", "cells", "Sum of length over robots (whether or not they arrived)."),
     Metric(

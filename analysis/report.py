@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -272,6 +273,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
                         n.STATUS,
                         n.STEPS_TAKEN,
                         n.SUCCESS,
+                        n.REACHED_ALL,
                         n.MAKESPAN,
                         n.SUM_OF_COSTS,
                         n.SUM_OF_LENGTHS,
@@ -441,8 +443,9 @@ def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> di
         t = both[[*key, n.ROBOT_ID, f"{metric}_a", f"{metric}_b"]].rename(
             columns={f"{metric}_a": la, f"{metric}_b": lb, n.ROBOT_ID: "robot"}
         )
-        t["difference"] = t[lb] - t[la]
-        tables[metric] = t.sort_values([*key, "robot"]).reset_index(drop=True)
+        t[f"{lb} - {la}"] = t[lb] - t[la]
+        t = t.sort_values([*key, "robot"], key=lambda c: c.map(natural_key) if c.name == "robot" else c)
+        tables[metric] = t.reset_index(drop=True)
     cols = [
         n.SUCCESS,
         n.MAKESPAN,
@@ -463,13 +466,15 @@ def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> di
     summary = []
     for label, side, rob in ((la, sides[0], ra), (lb, sides[1], rb)):
         rob = rob.merge(common, on=key)
+        home = rob[rob[n.REACHED].astype(bool)]  # a robot that never arrived has no comparable length
         summary.append(
             {
                 "planner": label,
                 n.RUNS: len(side),
                 n.SUCCESS_RATE: side[n.SUCCESS].mean(),
-                "mean " + n.LENGTH: rob[n.LENGTH].mean(),
-                "mean " + n.DEVIATION: rob[n.DEVIATION].mean(),
+                "robots arrived": f"{len(home)}/{len(rob)}",
+                f"mean {n.LENGTH} (arrived)": home[n.LENGTH].mean(),
+                f"mean {n.DEVIATION} (arrived)": home[n.DEVIATION].mean(),
                 n.COLLISIONS: int(side[n.COLLISIONS].sum()),
                 "deadlocks": int(side[[n.STALLS, n.LIVELOCKS, n.REVISITS]].to_numpy().sum()),
             }
@@ -480,6 +485,11 @@ def compare(a: Analysis, b: Analysis, names: tuple[str, str] = ("A", "B")) -> di
     un = [(s, sd, la) for s, sd in sorted(ka - kb)] + [(s, sd, lb) for s, sd in sorted(kb - ka)]
     tables["unmatched"] = pd.DataFrame(un, columns=[n.SCENARIO, n.SEED, "only in"])
     return tables
+
+
+def natural_key(name: object) -> tuple[object, ...]:
+    """Sort key that puts R2 before R10: digit runs compare as numbers."""
+    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", str(name)))
 
 
 def compare_text(tables: dict[str, pd.DataFrame]) -> str:

@@ -76,7 +76,9 @@ def test_swap_is_found_once_at_the_step_the_moves_complete() -> None:
     r = run.iloc[0]
     assert r[n.collision_col("swap")] == 1 and r[n.collision_col("vertex")] == 0
     assert r[n.COLLISIONS] == 1
-    assert bool(r[n.SUCCESS]) and r[n.MAKESPAN] == 2 and r[n.SUM_OF_COSTS] == 4
+    # every robot arrived, but with a collision: not a success by the MAPF convention
+    assert bool(r[n.REACHED_ALL]) and not bool(r[n.SUCCESS])
+    assert r[n.MAKESPAN] == 2 and r[n.SUM_OF_COSTS] == 4
     assert dead.empty
 
 

@@ -36,6 +36,16 @@ def test_compare_planners_in_one_folder(tmp_path: Path) -> None:
         assert abs(rows[("paper/worked-example", "R2")][planner] - length) < 1e-9
     summary = {r["planner"]: r for r in tables["summary"]}
     assert summary["mrdstar"]["collisions"] == 0 and summary["naive"]["collisions"] >= 1
+    # means over the robots that arrived only, recomputed from the planners' own trajectories
+    for planner in ("mrdstar", "naive"):
+        home = []
+        for scene in ("paper/worked-example", "paper/cst3-n"):
+            sc = load_scenario(scene)
+            for t, r in zip(run(sc, planner).trajectories, sc.robots, strict=True):
+                if t[-1] == r.goal:
+                    home.append(sum(((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5 for a, b in pairwise(t)))
+        assert summary[planner]["robots arrived"] == f"{len(home)}/4"
+        assert abs(summary[planner]["mean length (arrived)"] - sum(home) / len(home)) < 1e-9
 
 
 def test_compare_planners_errors(tmp_path: Path) -> None:
@@ -53,3 +63,9 @@ def test_compare_planners_errors(tmp_path: Path) -> None:
             capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert res.returncode != 0 and msg in res.stderr and "Traceback" not in res.stderr
+
+
+def test_robot_ids_sort_naturally() -> None:
+    from mrd.analysis.report import natural_key
+
+    assert sorted(["R10", "R2", "R1", "R11"], key=natural_key) == ["R1", "R2", "R10", "R11"]

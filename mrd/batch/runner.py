@@ -84,6 +84,7 @@ def _schema() -> Any:
         ("status", s),
         ("outcome", s),
         ("success", b),
+        ("reached_all", b),
         ("steps", i),
         ("makespan", i),
         ("sum_of_costs", i),
@@ -110,6 +111,7 @@ def _schema() -> Any:
 
 METRIC_COLUMNS: tuple[str, ...] = (
     "success",
+    "reached_all",
     "steps",
     "makespan",
     "sum_of_costs",
