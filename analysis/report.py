@@ -6,6 +6,7 @@ processes (a batch of files each), because decoding .rrd files dominates and par
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -128,7 +129,17 @@ def analyze(loaded: Loaded, options: Options | None = None, *, solo: bool = True
     extra = [c for c in (n.STATUS,) if c in lo.runs.columns]
     if extra:
         run_table = run_table.merge(lo.runs[[n.RUN, *extra]], on=n.RUN, how="left")
-    return Analysis(lo, robot_table, run_table, dead, viol, o)
+    return Analysis(lo, robot_table, _in_run_order(run_table), dead, viol, o)
+
+
+def _in_run_order(run_table: pd.DataFrame) -> pd.DataFrame:
+    """Runs by scenario (natural order: -10 before -80), planner, seed, run: not by file name (a
+    batch's files are named by hash)."""
+    by = [c for c in (n.SCENARIO, n.PLANNER, n.SEED, n.RUN) if c in run_table.columns]
+    ordered = run_table.sort_values(
+        by, key=lambda c: c.map(natural_key) if c.dtype == object else c, kind="stable"
+    )
+    return ordered.reset_index(drop=True)
 
 
 def _analyze_batch(args: tuple[list[tuple[str, str]], Options]) -> Analysis:
@@ -351,6 +362,11 @@ def _fmt(df: pd.DataFrame) -> str:
     return str(out.to_string(index=False, float_format=lambda v: f"{v:.3f}", na_rep="-"))
 
 
+def _robot_names(robots: Iterable[int], ids: dict[int, str]) -> str:
+    """Robot indices as their ids (tables show R40, never the 0-based index 39)."""
+    return ", ".join(str(ids.get(i, i)) for i in robots)
+
+
 def text_report(a: Analysis, per_robot_limit: int = 5) -> str:
     """Human-readable tables: one line per run; robots, collisions and deadlocks for a few runs."""
     parts = []
@@ -362,12 +378,16 @@ def text_report(a: Analysis, per_robot_limit: int = 5) -> str:
         for run in rt[n.RUN]:
             r = a.robot_table[a.robot_table[n.RUN] == run]
             parts.append(f"\n{run}: robots\n" + _fmt(r[[c for c in ROBOT_SUMMARY_COLS if c in r.columns]]))
-            v = a.violations[a.violations[n.RUN] == run]
+            ids = dict(zip(r[n.ROBOT], r[n.ROBOT_ID], strict=True))
+            named = functools.partial(_robot_names, ids=ids)
+            v = a.violations[a.violations[n.RUN] == run].drop(columns=[n.RUN])
             if not v.empty:
-                parts.append(f"{run}: validator violations\n" + _fmt(v.drop(columns=[n.RUN])))
-            d = a.deadlocks[a.deadlocks[n.RUN] == run]
+                v[n.ROBOTS_INVOLVED] = v[n.ROBOTS_INVOLVED].map(named)
+                parts.append(f"{run}: validator violations\n" + _fmt(v))
+            d = a.deadlocks[a.deadlocks[n.RUN] == run].drop(columns=[n.RUN]).dropna(axis=1, how="all")
             if not d.empty:
-                parts.append(f"{run}: deadlocks\n" + _fmt(d.drop(columns=[n.RUN]).dropna(axis=1, how="all")))
+                d[n.ROBOTS_INVOLVED] = d[n.ROBOTS_INVOLVED].map(named)
+                parts.append(f"{run}: deadlocks\n" + _fmt(d))
     else:
         parts.append("\nsuccess rate vs robots\n" + _fmt(m.success_vs_robots(rt)))
         cc = m.conflict_counts(a.loaded.conflicts, a.loaded.runs)

@@ -69,3 +69,21 @@ def test_robot_ids_sort_naturally() -> None:
     from mrd.analysis.report import natural_key
 
     assert sorted(["R10", "R2", "R1", "R11"], key=natural_key) == ["R1", "R2", "R10", "R11"]
+
+
+def test_runs_are_listed_by_scenario_and_deadlocks_name_robots_by_id(tmp_path: Path) -> None:
+    from mrd.analysis.report import analyze_files, text_report
+
+    # file names in the opposite order of the scenario names (a batch names its files by hash)
+    for file, scene, planner in (
+        ("a", "deadlock/strip-3-head-on", "mrdstar-no-escape"),
+        ("b", "paper/cst1-ne", "mrdstar"),
+    ):
+        record_run(
+            iter_run(load_scenario(scene), planner), RerunRecorder(tmp_path / f"{file}.rrd", detail="summary")
+        )
+    a = analyze_files(sorted(tmp_path.glob("*.rrd")))
+    assert list(a.run_table["scenario"]) == ["deadlock/strip-3-head-on", "paper/cst1-ne"]
+    text = text_report(a)
+    section = text.split("a: deadlocks", 1)[1]
+    assert "R1" in section and "(0," not in section
