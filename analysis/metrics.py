@@ -85,10 +85,17 @@ def _with_goals(s: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+_VARIANT_SUFFIXES = frozenset({"n", "ne", "e", "se", "s", "sw", "w", "nw"})
+
+
 def family(scenario: str) -> str:
-    """Scenario family: the name up to (not including) its last '-' or '/'; the whole name if neither."""
-    cut = max(scenario.rfind("-"), scenario.rfind("/"))
-    return scenario[:cut] if cut > 0 else scenario
+    """Scenario family: the name without a last ``-<variant>``, where a variant is a heading (the CST
+    scenes: ``paper/cst2-ne``) or a number (MovingAI agent counts: ``maze-32-32-2-random-1-40``); any
+    other name is its own family (``paper/worked-example`` stays whole)."""
+    head, dash, tail = scenario.rpartition("-")
+    if dash and head and (tail in _VARIANT_SUFFIXES or tail.isdigit()):
+        return head
+    return scenario
 
 
 Settings = tuple[bool, int, str]

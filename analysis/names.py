@@ -253,8 +253,9 @@ METRICS: tuple[Metric, ...] = (
         FAMILY,
         "across",
         "name",
-        "The scenario name up to (not including) its last '-' or '/'; the whole name if it has neither "
-        "(paper/cst2-c -> paper/cst2, maze-32-3 -> maze-32, paper/fig51 -> paper).",
+        "The scenario name without a last '-<variant>', a variant being a heading (n, ne, ..., nw) or a "
+        "number; otherwise the whole name (paper/cst2-ne -> paper/cst2, maze-32-32-2-random-1-40 -> "
+        "maze-32-32-2-random-1, paper/worked-example stays whole).",
     ),
     Metric(SUCCESS_RATE, "across", "fraction", "successes / runs per planner and number of robots."),
     Metric(RUNS, "across", "count", "Runs in the group."),

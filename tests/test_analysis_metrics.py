@@ -293,12 +293,15 @@ def test_replans_count_steps_with_expansions() -> None:
     ("name", "fam"),
     [
         ("paper/cst2-ne", "paper/cst2"),
-        ("paper/fig51", "paper"),
-        ("maze-32-32-2-10", "maze-32-32-2"),
+        ("paper/cst5-w", "paper/cst5"),
+        ("paper/worked-example", "paper/worked-example"),
+        ("paper/five-robots-one-cell", "paper/five-robots-one-cell"),
+        ("maze-32-32-2-random-1-40", "maze-32-32-2-random-1"),
+        ("deadlock/strip-3-head-on", "deadlock/strip-3-head-on"),
         ("solo", "solo"),
     ],
 )
-def test_family_is_the_name_up_to_the_last_dash_or_slash(name: str, fam: str) -> None:
+def test_family_drops_only_a_heading_or_number_variant(name: str, fam: str) -> None:
     assert m.family(name) == fam
 
 
