@@ -274,8 +274,10 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     p = Path(name_or_path)
     if p.suffix == ".toml" and p.exists():
         return read_scenario(p)
-    builtin = datasets_root() / f"{name_or_path}.toml"
-    if builtin.is_file():
+    root = datasets_root().resolve()
+    builtin = (root / f"{name_or_path}.toml").resolve()
+    inside = builtin.is_relative_to(root) and builtin.relative_to(root).parts[0] not in NOT_SCENARIOS
+    if inside and builtin.is_file():  # a built-in name never reaches outside datasets/ (../../x)
         sc = read_scenario(builtin)
         return _renamed(sc, str(name_or_path))
     if p.exists():

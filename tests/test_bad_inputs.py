@@ -82,3 +82,36 @@ def test_the_same_recording_twice_is_analysed_once(
     out, err = capsys.readouterr()
     assert exc.value.code == 0 and "analysed once" in err
     assert len(json.loads(out)["runs"]) == 1
+
+
+def test_a_builtin_name_cannot_reach_outside_the_datasets_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import os
+
+    from mrd.builtin import datasets_root
+
+    outside = tmp_path / "outside.toml"
+    outside.write_text(SCENE.format(head="", map_extra=""))
+    name = os.path.relpath(outside.with_suffix(""), datasets_root())  # ../../.../outside, no .toml
+    assert name.startswith("..")
+    assert "no scenario file or built-in scenario" in _one_error(["run", name], capsys)
+    assert "no scenario file or built-in scenario" in _one_error(["run", "batches/paper"], capsys)
+
+
+def test_view_passes_the_file_after_a_double_dash(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import subprocess
+
+    rrd = tmp_path / "--version"  # a file named like an option
+    with pytest.raises(SystemExit):
+        main(["record", "paper/worked-example", "-o", str(tmp_path / "w.rrd")])
+    (tmp_path / "w.rrd").rename(rrd)
+    calls: list[list[str]] = []
+    monkeypatch.setattr(subprocess, "call", lambda cmd: calls.append([str(c) for c in cmd]) or 0)
+    with pytest.raises(SystemExit) as exc:
+        main(["view", "--web", str(rrd)])
+    assert exc.value.code == 0
+    (cmd,) = calls
+    assert cmd[-2:] == ["--", str(rrd)] and "127.0.0.1" in cmd

@@ -509,7 +509,8 @@ def test_view_without_display_suggests_web_viewer(tmp_path: Path, monkeypatch: p
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     result = cli(["view", str(f)])
-    assert result.exit_code == 2 and "rerun --web-viewer" in result.output
+    # the hint must not suggest `rerun --web-viewer`, which listens on every interface
+    assert result.exit_code == 2 and "mrd view --web" in result.output and "rerun --web" not in result.output
 
 
 def test_sigint_leaves_no_recording(tmp_path: Path) -> None:

@@ -225,14 +225,13 @@ def view_command(
         exe = _rerun_binary()
     except MrdError as exc:
         raise fail(str(exc)) from None
+    # options first, then `--`: a file named like an option (./--version) stays a file
     if web:
-        cmd = [exe, str(file), "--web-viewer", "--bind", "127.0.0.1"]
+        cmd = [exe, "--web-viewer", "--bind", "127.0.0.1", "--", str(file)]
     elif not _has_display():
-        raise fail(
-            f"no display to open a viewer window on; try: rerun --web-viewer {file} (or mrd view --web)"
-        )
+        raise fail(f"no display to open a viewer window on; try: mrd view --web {file} (serves on 127.0.0.1)")
     else:
-        cmd = [exe, str(file)]
+        cmd = [exe, "--", str(file)]
     try:
         code = subprocess.call(cmd)
     except KeyboardInterrupt:
