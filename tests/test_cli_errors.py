@@ -52,7 +52,7 @@ def test_a_bad_option_value_is_one_error_line(argv: list[str], capsys: pytest.Ca
 
 @pytest.mark.parametrize(
     "argv",
-    [["no-such-command"], ["run", "--no-such-option"], ["path"], ["record", "--out", "x.rrd"], ["batch"]],
+    [["no-such-command"], ["run", "--no-such-option"], ["path"], ["record", "--no-such-option"], ["batch"]],
 )
 def test_usage_mistakes_are_one_error_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = _run(argv, capsys)
@@ -64,3 +64,17 @@ def test_usage_mistakes_are_one_error_line(argv: list[str], capsys: pytest.Captu
 def test_short_help_works(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _err = _run(["run", "-h"], capsys)
     assert code == 0 and "Usage" in out
+
+
+@pytest.mark.parametrize("command", ["record", "plot", "analyze", "compare", "batch"])
+def test_every_command_that_writes_takes_dash_o_and_out(
+    command: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, out, _err = _run([command, "-h"], capsys)
+    assert code == 0 and "--out" in out and "-o" in out
+
+
+@pytest.mark.parametrize("command", ["analyze", "batch"])
+def test_every_command_with_workers_takes_dash_j(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _err = _run([command, "-h"], capsys)
+    assert code == 0 and "--workers" in out and "-j" in out

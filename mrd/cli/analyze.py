@@ -148,7 +148,9 @@ def analyze_command(
     ],
     out: Annotated[
         Path | None,
-        typer.Option("--out", help="Write every table into this folder (Parquet; CSV with --format csv)."),
+        typer.Option(
+            "--out", "-o", help="Write every table into this folder (Parquet; CSV with --format csv)."
+        ),
     ] = None,
     fmt: Annotated[
         Format,
@@ -175,7 +177,7 @@ def analyze_command(
         typer.Option("--min-visits", min=2, help="Separate visits of one cell that make a revisit deadlock."),
     ] = _names.DEFAULT_MIN_VISITS,
     workers: Annotated[
-        int | None, typer.Option("--workers", min=1, help="Worker processes (default: auto).")
+        int | None, typer.Option("--workers", "-j", min=1, help="Worker processes (default: auto).")
     ] = None,
 ) -> None:
     """Metrics of recorded runs: success, makespan, lengths, deviations, collisions, deadlocks."""
@@ -220,7 +222,7 @@ def compare_command(
         Format, typer.Option("--format", help="table, csv, json, or parquet (needs --out).")
     ] = Format.table,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Write the comparison tables into this folder.")
+        Path | None, typer.Option("--out", "-o", help="Write the comparison tables into this folder.")
     ] = None,
 ) -> None:
     """Two planners side by side (the paper's Tables 3 and 4), plus collisions and deadlocks."""
@@ -282,7 +284,9 @@ def compare_command(
 @app.command("plot")
 def plot_command(
     path: Annotated[Path, typer.Argument(metavar="RUN.rrd|DIR", help="One recording, or a folder of them.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Image file to write (.png, .svg, .pdf).")],
+    output: Annotated[
+        Path, typer.Option("--out", "-o", "--output", help="Image file to write (.png, .svg, .pdf).")
+    ],
     metric: Annotated[
         str | None,
         typer.Option(

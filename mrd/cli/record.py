@@ -83,6 +83,7 @@ def record_command(
     output: Annotated[
         Path | None,
         typer.Option(
+            "--out",
             "-o",
             "--output",
             help="A .rrd file (one scenario) or a folder (default: ./mrd-<scenario>.rrd for one scenario, "
