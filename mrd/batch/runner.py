@@ -447,12 +447,17 @@ def discard_recording(task: RunTask) -> None:
 
 def warm_up(plugins: tuple[str, ...]) -> int:
     """Import what runs need (and the plugins) before the driver starts timing this worker."""
+    import numpy as np
+
     import mrd.analysis.deadlocks
     import mrd.analysis.metrics
     import mrd.batch.frames
     import mrd.recorders.rerun_recorder
     import mrd.simulate  # noqa: F401
+    from mrd.dstar_fast import make_dstar
 
+    # load the compiled D* Lite kernel (numba's cache) now, not inside the first run's time limit
+    make_dstar(np.zeros((2, 2), dtype=bool), (0, 0), (1, 1)).compute_shortest_path()
     load_plugins(plugins)
     return os.getpid()
 
