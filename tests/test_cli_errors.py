@@ -16,6 +16,7 @@ BAD_OPTIONS = [
     ["analyze", "--min-visits", "abc", "x.rrd"],
     ["analyze", "--workers", "abc", "x.rrd"],
     ["batch", "--workers", "abc", "paper"],
+    ["batch", "--scheduler", "garbage", "paper"],
     ["compare", "--format", "nope", "a", "b"],
     ["path", "--cost", "nope", "x.map"],
     ["path", "--rows", "abc", "x.map"],

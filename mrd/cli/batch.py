@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -15,6 +16,9 @@ import typer
 
 from mrd.cli import app, fail
 from mrd.errors import MrdError
+
+SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://[^\s/]+(:\d+)?/?")
+"""What ``--scheduler`` accepts: a Dask address (checked before anything runs or connects)."""
 
 
 @app.command("batch")
@@ -45,6 +49,8 @@ def batch_command(
         raise fail(f"--workers must be at least 1, got {workers}")
     if workers is not None and scheduler:
         raise fail("--workers applies to local runs; a Dask cluster has its own workers")
+    if scheduler and not SCHEDULER_ADDRESS.fullmatch(scheduler):
+        raise fail(f"--scheduler {scheduler!r} is not a Dask address like tcp://HOST:8786 or tls://HOST:8786")
     try:
         bs = load_spec(spec)
         plan = plan_runs(bs, out)
