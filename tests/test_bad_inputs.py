@@ -115,3 +115,18 @@ def test_view_passes_the_file_after_a_double_dash(
     assert exc.value.code == 0
     (cmd,) = calls
     assert cmd[-2:] == ["--", str(rrd)] and "127.0.0.1" in cmd
+
+
+@pytest.mark.skipif(
+    not Path("/proc/self").exists(), reason="needs Linux /proc (root can write anywhere else)"
+)
+@pytest.mark.parametrize("target", ["/proc/x.rrd", "/proc/recordings"])
+def test_record_checks_the_destination_can_be_written_before_running(
+    target: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = (
+        ["record", "paper/worked-example", "-o", target]
+        if target.endswith(".rrd")
+        else ["record", "paper/cst3-*", "-o", target]
+    )
+    assert target in _one_error(args, capsys)

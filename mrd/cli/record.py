@@ -14,6 +14,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -66,7 +67,10 @@ def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> RunEnd:
     delay = float(os.environ.get("MRD_TEST_STEP_DELAY", "0") or 0)
     if delay > 0:
         events = _delayed(events, delay)
-    end: RunEnd = record_run(events, RerunRecorder(out, detail=detail))
+    try:
+        end: RunEnd = record_run(events, RerunRecorder(out, detail=detail))
+    except RuntimeError as exc:  # Rerun's file sink reports I/O failures as RuntimeError
+        raise MrdError(f"cannot write {out}: {exc}") from None
     return end
 
 
@@ -182,17 +186,31 @@ def _targets(names: list[str], output: Path | None, folder_mode: bool) -> list[P
             raise MrdError(f"-o {folder}: several scenarios need a folder, not a file")
         if len(set(files)) != len(files):
             raise MrdError("two scenarios would write the same file name")
-        folder.mkdir(parents=True, exist_ok=True)
-        return [folder / f for f in files]
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise MrdError(f"-o {folder}: cannot create the folder: {exc.strerror or exc}") from None
+        return [_writable(folder / f) for f in files]
     if output is None:
-        return [Path(files[0])]
+        return [_writable(Path(files[0]))]
     if output.is_dir():
-        return [output / files[0]]
+        return [_writable(output / files[0])]
     if output.suffix != ".rrd":
         raise MrdError(f"-o {output}: a recording file name must end in .rrd (or give an existing folder)")
     if not output.parent.exists():
         raise MrdError(f"-o {output}: folder {output.parent} does not exist")
-    return [output]
+    return [_writable(output)]
+
+
+def _writable(target: Path) -> Path:
+    """Prove that a file can be created beside ``target`` (its temp file goes there) before any run:
+    permissions alone do not tell (root, read-only mounts, /proc)."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=target.parent, prefix=".mrd-probe-", suffix=".tmp"):
+            pass
+    except OSError as exc:
+        raise MrdError(f"-o {target}: cannot write in {target.parent}: {exc.strerror or exc}") from None
+    return target
 
 
 def _rerun_binary() -> str:
