@@ -36,20 +36,18 @@ import pyarrow.compute as pc
 import rerun as rr
 from mrd.analysis import names as n
 
+from mrd import schema
 from mrd.errors import MrdError
 
-SCHEMA_VERSIONS = (1,)
-APPLICATION_ID = "mrd"
-PROPERTIES = "/__properties/mrd"
 _CONTENT = [
-    PROPERTIES,
-    "/world/map",
-    "/world/robots",
-    "/world/sensed",
-    "/robots/**",
-    "/metrics/**",
-    "/events/conflicts",
-    "/events/escapes",
+    schema.PROPERTIES,
+    schema.MAP,
+    schema.ROBOTS,
+    schema.SENSED,
+    f"{schema.ROBOTS_ROOT}/**",
+    f"{schema.METRICS}/**",
+    schema.CONFLICTS,
+    schema.ESCAPES,
 ]
 _PLANNER_FLOATS = (n.KM, n.K1, n.K2, n.TOP_K1, n.TOP_K2, n.G, n.RHS)
 _PLANNER_INTS = (n.QUEUE_SIZE, n.EXPANSIONS)
@@ -211,7 +209,7 @@ def _short(exc: BaseException, path: Path | None = None) -> str:
 
 def _prop(props: dict[str, Any], name: str, path: Path, many: bool = False) -> Any:
     if name not in props or props[name] is None:
-        raise RecordingError(path, f"property {name!r} missing from {PROPERTIES}")
+        raise RecordingError(path, f"property {name!r} missing from {schema.PROPERTIES}")
     value = props[name]
     return list(value) if many else (value[0] if value else None)
 
@@ -230,19 +228,21 @@ def _read(path: str | os.PathLike[str], run: str | None = None) -> _Raw:
     if not p.is_file():
         raise RecordingError(p, "no such file" if not p.exists() else "not a file")
     static, temporal = _read_chunks(p)
-    props = static.get(PROPERTIES)
+    props = static.get(schema.PROPERTIES)
     if not props:
         if not static and not temporal and _application_id(p) is None:
             raise RecordingError(p, "the file holds no recording")
         raise RecordingError(
-            p, f"not an mrd recording (application id {_application_id(p)!r}, no {PROPERTIES} properties)"
+            p,
+            f"not an mrd recording (application id {_application_id(p)!r}, no {schema.PROPERTIES} "
+            "properties)",
         )
     version = _prop(props, "schema_version", p)
-    if version not in SCHEMA_VERSIONS:
+    if version not in schema.READABLE_SCHEMA_VERSIONS:
         raise RecordingError(
             p,
             f"schema version {version} is not supported (this mrd reads "
-            f"{', '.join(map(str, SCHEMA_VERSIONS))})",
+            f"{', '.join(map(str, schema.READABLE_SCHEMA_VERSIONS))})",
         )
     if "status" not in props:
         raise RecordingError(p, "incomplete run: the end-of-run properties (status, steps) are missing")
@@ -277,19 +277,19 @@ def _decode(
     connectivity = int(extra.get("connectivity", 8)) if isinstance(extra, dict) else 8
 
     # map
-    img = static.get("/world/map", {})
+    img = static.get(schema.MAP, {})
     if "SegmentationImage:buffer" not in img:
         raise RecordingError(p, "no /world/map segmentation image")
     buf = np.asarray(img["SegmentationImage:buffer"][0], dtype=np.uint8)
     fmt = img["SegmentationImage:format"][0]
     if (int(fmt["width"]), int(fmt["height"])) != (width, height) or buf.size != width * height:
-        raise RecordingError(p, f"/world/map is not a {width}x{height} uint8 image")
+        raise RecordingError(p, f"{schema.MAP} is not a {width}x{height} uint8 image")
     truth = buf.reshape(height, width).copy()
 
     # positions 0..T
-    if "/world/robots" not in temporal:
+    if schema.ROBOTS not in temporal:
         raise RecordingError(p, "no robot positions (/world/robots)")
-    pos_e = _Entity(temporal["/world/robots"])
+    pos_e = _Entity(temporal[schema.ROBOTS])
     flat, lengths = pos_e.lists("Points2D:positions")
     if not np.array_equal(pos_e.steps, np.arange(n_steps + 1)) or not np.all(lengths == n_robots):
         raise RecordingError(
@@ -302,7 +302,7 @@ def _decode(
     # moves: actions, cross-checked against positions
     actions = np.full((n_steps + 1, n_robots), None, dtype=object)
     for i, name in enumerate(paths):
-        ent = temporal.get(f"/robots/{name}/move")
+        ent = temporal.get(schema.robot_entity(name, "move"))
         if ent is None:
             if n_steps == 0:
                 continue
@@ -342,8 +342,8 @@ def _decode(
     escapes = _escape_table(p, ids, temporal)
 
     sensed = np.zeros((height, width), dtype=bool)
-    if "/world/sensed" in temporal:
-        se = _Entity(temporal["/world/sensed"])
+    if schema.SENSED in temporal:
+        se = _Entity(temporal[schema.SENSED])
         centres, counts = se.lists("Boxes2D:centers")
         if len(counts):
             last = centres[len(centres) - counts[-1] :]
@@ -389,8 +389,8 @@ def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], 
     for i, name in enumerate(paths):
         cols = {c: np.full(n_steps, np.nan) for c in value_cols}
         found = False
-        sources: list[tuple[str, str | None]] = [(f"/robots/{name}/dstar", None)]
-        sources += [(f"/metrics/{name}/{m}", m) for m in (n.REPLAN_US, n.EXPANSIONS)]
+        sources: list[tuple[str, str | None]] = [(schema.robot_entity(name, "dstar"), None)]
+        sources += [(schema.metric_entity(name, m), m) for m in (n.REPLAN_US, n.EXPANSIONS)]
         for entity, metric in sources:
             if entity not in temporal:
                 continue
@@ -439,13 +439,13 @@ def _robot_indices(p: Path, what: str, values: Any, index: dict[str, int]) -> np
 
 
 def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
-    ent = temporal.get("/events/conflicts")
+    ent = temporal.get(schema.CONFLICTS)
     if ent is None:
         return {}
     e = _Entity(ent)
     index = {rid: i for i, rid in enumerate(ids)}
     cols = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells")
-    data, lengths = _event_columns(p, "/events/conflicts", e, cols)
+    data, lengths = _event_columns(p, schema.CONFLICTS, e, cols)
     for c in (n.HIGHER, n.LOWER, n.TARGET):
         data[c] = _robot_indices(p, "conflict", data[c], index)
     data["n_cells"] = np.asarray(data["n_cells"], dtype=np.int64)
@@ -453,13 +453,13 @@ def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordB
 
 
 def _escape_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
-    ent = temporal.get("/events/escapes")
+    ent = temporal.get(schema.ESCAPES)
     if ent is None:
         return {}
     e = _Entity(ent)
     index = {rid: i for i, rid in enumerate(ids)} | {"": -1}
     cols = (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS)
-    data, lengths = _event_columns(p, "/events/escapes", e, cols)
+    data, lengths = _event_columns(p, schema.ESCAPES, e, cols)
     data[n.TRIGGER] = _robot_indices(p, "escape", data[n.TRIGGER], index)
     groups = data.pop("group")
     data[n.GROUP_SIZE] = np.array([len(str(g).split(",")) if g else 0 for g in groups], dtype=np.int64)

@@ -12,6 +12,8 @@ from collections.abc import Sequence
 import rerun as rr
 import rerun.blueprint as rrb
 
+from mrd import schema
+
 PATH_RADIUS = 0.05
 """Half the width of a planned-path line, in cells."""
 PLAYBACK_FPS = 4.0
@@ -45,15 +47,15 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
         side = rrb.Vertical(
             rrb.TimeSeriesView(
                 name="Expansions per step",
-                origin="/metrics",
+                origin=schema.METRICS,
                 contents=expansions,
             ),
             rrb.TimeSeriesView(
                 name="Replan time (µs)",
-                origin="/metrics",
+                origin=schema.METRICS,
                 contents=replan,
             ),
-            rrb.TextLogView(name="Conflicts", origin="/events/log"),
+            rrb.TextLogView(name="Conflicts", origin=schema.LOG),
             row_shares=[1, 1, 1],
         )
         root = rrb.Horizontal(grid, side, column_shares=[3, 2])

@@ -35,7 +35,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun_bindings
 
-from mrd import __version__
+from mrd import __version__, schema
 from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
@@ -44,9 +44,6 @@ from mrd.planner_base import PATH_CAP
 
 from .blueprint import make_blueprint
 
-SCHEMA_VERSION = 1
-ESCAPES = "/events/escapes"
-"""mrdstar's escape events (docs/recording-schema.md); an optional entity of schema 1."""
 DETAILS: tuple[str, ...] = ("summary", "standard", "full")
 
 
@@ -62,10 +59,6 @@ FIELD_FLUSH_BYTES = 32 * 2**20
 """g/rhs fields are sent whenever this much is buffered, which bounds the memory ``full`` detail takes."""
 HEADING_LENGTH = 0.75
 """Length of a heading arrow in cells: it sticks out of the robot's disc (radius 0.35)."""
-APPLICATION_ID = "mrd"
-
-
-PROPERTY_GROUP = "mrd"
 
 MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (0, "free", (235, 235, 235)),
@@ -425,7 +418,7 @@ class RerunRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.tmp_path = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp")
         rec = rr.RecordingStream(
-            APPLICATION_ID,
+            schema.APPLICATION_ID,
             recording_id=self.recording_id or default_recording_id(start.scenario, start.planner),
         )
         self._rec = rec
@@ -435,7 +428,7 @@ class RerunRecorder:
         )
         rec.send_recording_name(f"{start.scenario} · {start.planner} · seed {start.seed}")
         rec.send_property(
-            PROPERTY_GROUP,
+            schema.PROPERTY_GROUP,
             rr.AnyValues(
                 scenario=start.scenario,
                 description=start.description,
@@ -446,7 +439,7 @@ class RerunRecorder:
                 sensing_radius=np.int64(start.sensing_radius),
                 max_steps=np.int64(start.max_steps),
                 mrd_version=__version__,
-                schema_version=np.int64(SCHEMA_VERSION),
+                schema_version=np.int64(schema.SCHEMA_VERSION),
                 width=np.int64(width),
                 height=np.int64(height),
                 robot_ids=strs(self._ids),
@@ -516,7 +509,7 @@ class RerunRecorder:
         self._flush(final=(end.steps, list(end.final_positions)))
         self._flush_fields()
         rec.send_property(
-            PROPERTY_GROUP,
+            schema.PROPERTY_GROUP,
             rr.AnyValues(
                 status=end.status,
                 steps=np.int64(end.steps),
@@ -545,32 +538,32 @@ class RerunRecorder:
         assert rec is not None
         n = self._n
         rec.log(
-            "/world",
+            schema.WORLD,
             rr.AnnotationContext(
                 [rr.AnnotationInfo(id=i, label=self._ids[i], color=robot_color(i)) for i in range(n)]
             ),
             static=True,
         )
         rec.log(
-            "/world/map",
+            schema.MAP,
             rr.AnnotationContext(
                 [rr.AnnotationInfo(id=c, label=lab, color=rgb) for c, lab, rgb in MAP_CLASSES]
             ),
             static=True,
         )
         rec.log(
-            "/world/map",
+            schema.MAP,
             rr.SegmentationImage(np.ascontiguousarray(start.truth, dtype=np.uint8), draw_order=-10.0),
             static=True,
         )
         class_ids = np.arange(n, dtype=np.uint16)
         rec.log(
-            "/world/robots",
+            schema.ROBOTS,
             rr.Points2D.from_fields(class_ids=class_ids, labels=self._ids, radii=0.35, draw_order=30.0),
             static=True,
         )
         rec.log(
-            "/world/goals",
+            schema.GOALS,
             rr.Points2D(
                 centres([g[0] for g in start.goals], [g[1] for g in start.goals]),
                 class_ids=class_ids,
@@ -583,7 +576,7 @@ class RerunRecorder:
         if not self._standard:
             return
         rec.log(
-            "/world/headings",
+            schema.HEADINGS,
             rr.Arrows2D.from_fields(class_ids=class_ids, show_labels=False, draw_order=31.0),
             static=True,
         )
@@ -701,7 +694,7 @@ class RerunRecorder:
         for (i, label), (steps, values) in self._field_rows.items():
             if steps:
                 cols = Columns(steps)
-                cols.add(f"/robots/{self._names[i]}/{label}", TENSOR_DATA, tensors(values, ("y", "x")))
+                cols.add(schema.robot_entity(self._names[i], label), TENSOR_DATA, tensors(values, ("y", "x")))
                 cols.send(rec)
         self._field_rows.clear()
         self._field_bytes = 0
@@ -726,12 +719,12 @@ class RerunRecorder:
         at_pos = Columns(pos_steps)
         per_row = at_pos.offsets([n] * len(pos_steps))
         xy = centres(pos_x, pos_y)
-        at_pos.add("/world/robots", POINTS_POS, vec2(xy), per_row)
+        at_pos.add(schema.ROBOTS, POINTS_POS, vec2(xy), per_row)
         robots = self._robots
         if standard:
             vectors = np.asarray(DIRECTIONS, dtype=np.float32)[np.asarray(heading, dtype=np.int64) % 8]
-            at_pos.add("/world/headings", ARROWS_ORIGINS, vec2(xy), per_row)
-            at_pos.add("/world/headings", ARROWS_VECTORS, vec2(vectors * np.float32(HEADING_LENGTH)), per_row)
+            at_pos.add(schema.HEADINGS, ARROWS_ORIGINS, vec2(xy), per_row)
+            at_pos.add(schema.HEADINGS, ARROWS_VECTORS, vec2(vectors * np.float32(HEADING_LENGTH)), per_row)
             extra = [0] if final is not None else []  # the empty row at step T
             # one Arrow array per field for all robots, cut into zero-copy slices: ~10x fewer conversions
             n_auv = [len(b.auv_x) for b in robots]
@@ -751,7 +744,7 @@ class RerunRecorder:
             points = _slices(vec2(flat), n_pts)
             strip_rgba = _slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), n_strips)), n_strips)
             for i, (name, b) in enumerate(zip(self._names, robots, strict=True)):
-                auv = f"/robots/{name}/auv"
+                auv = schema.robot_entity(name, "auv")
                 counts = at_pos.offsets(b.auv_n + extra)
                 at_pos.add(auv, BOXES_CENTERS, auv_xy[i], counts)
                 at_pos.add(auv, BOXES_HALF, auv_half[i], counts)
@@ -763,7 +756,7 @@ class RerunRecorder:
                 offsets = np.zeros(len(b.path_pts) + 1, dtype=np.int32)
                 np.cumsum(np.asarray(b.path_pts, dtype=np.int32), out=offsets[1:])
                 strips = pa.ListArray.from_arrays(pa.array(offsets, type=pa.int32()), points[i], type=STRIP2)
-                path = f"/robots/{name}/path"
+                path = schema.robot_entity(name, "path")
                 per_strip = at_pos.offsets(b.path_n + extra)
                 at_pos.add(path, STRIPS, strips, per_strip)
                 at_pos.add(path, STRIPS_COLORS, strip_rgba[i], per_strip)
@@ -791,7 +784,7 @@ class RerunRecorder:
             action = _slices(strs(list(chain.from_iterable(b.mv_action for b in robots))), every)
             reason = _slices(strs(list(chain.from_iterable(b.mv_reason for b in robots))), every)
             for i, name in enumerate(self._names):
-                mv = f"/robots/{name}/move"
+                mv = schema.robot_entity(name, "move")
                 at_move.add(mv, Comp("from_x"), fx[i])
                 at_move.add(mv, Comp("from_y"), fy[i])
                 at_move.add(mv, Comp("to_x"), tx[i])
@@ -805,15 +798,15 @@ class RerunRecorder:
                 colors = _slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), m)), every)
                 for i, name in enumerate(self._names):
                     for metric, values in (("expansions", expansions[i]), ("replan_us", replan[i])):
-                        at_move.add(f"/metrics/{name}/{metric}", SCALARS, values)
-                        at_move.add(f"/metrics/{name}/{metric}", SERIES_COLORS, colors[i])
+                        at_move.add(schema.metric_entity(name, metric), SCALARS, values)
+                        at_move.add(schema.metric_entity(name, metric), SERIES_COLORS, colors[i])
             at_move.send(rec)
 
         if run.conf_steps:
             cols = Columns(run.conf_steps)
             counts = cols.offsets(run.conf_n)
             kind, higher, lower, target, template, n_cells = zip(*run.conf, strict=True)
-            conflicts = "/events/conflicts"
+            conflicts = schema.CONFLICTS
             for key, vals in (("type", kind), ("higher", higher), ("lower", lower), ("target", target),
                               ("template", template)):  # fmt: skip
                 cols.add(conflicts, Comp(key), strs(vals), counts)
@@ -825,8 +818,8 @@ class RerunRecorder:
             action, trigger, cause, waits, group, plan_steps = zip(*run.esc, strict=True)
             for key, vals in (("action", action), ("trigger", trigger), ("cause", cause), ("chain", waits),
                               ("group", group)):  # fmt: skip
-                cols.add(ESCAPES, Comp(key), strs(vals), counts)
-            cols.add(ESCAPES, Comp("plan_steps"), ints(plan_steps), counts)
+                cols.add(schema.ESCAPES, Comp(key), strs(vals), counts)
+            cols.add(schema.ESCAPES, Comp("plan_steps"), ints(plan_steps), counts)
             cols.send(rec)
         if standard:
             self._flush_sparse(rec)
@@ -840,7 +833,7 @@ class RerunRecorder:
         for name, b in zip(self._names, self._robots, strict=True):
             if b.dstar_steps:
                 cols = Columns(b.dstar_steps)
-                dstar = f"/robots/{name}/dstar"
+                dstar = schema.robot_entity(name, "dstar")
                 values = list(zip(*b.dstar, strict=True))
                 for k, key in enumerate(("km", "k1", "k2", "top_k1", "top_k2", "g", "rhs")):
                     cols.add(dstar, Comp(key), floats(values[k]))
@@ -849,7 +842,7 @@ class RerunRecorder:
                 cols.send(rec)
             if b.belief_steps:
                 cols = Columns(b.belief_steps)
-                belief = f"/robots/{name}/belief"
+                belief = schema.robot_entity(name, "belief")
                 counts = cols.offsets(b.belief_n)
                 cols.add(belief, POINTS_POS, vec2(centres(b.belief_x, b.belief_y)), counts)
                 cols.add(belief, Comp("x"), ints(b.belief_x), counts)
@@ -859,7 +852,7 @@ class RerunRecorder:
             cols = Columns(run.sensed_steps)
             k = len(run.sensed_x)
             counts = cols.offsets(run.sensed_n)
-            sensed = "/world/sensed"
+            sensed = schema.SENSED
             cols.add(sensed, BOXES_CENTERS, vec2(centres(run.sensed_x, run.sensed_y)), counts)
             cols.add(sensed, BOXES_HALF, vec2(np.full((k, 2), 0.4, dtype=np.float32)), counts)
             cols.add(sensed, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
@@ -867,8 +860,8 @@ class RerunRecorder:
             cols.send(rec)
         if run.log_steps:
             cols = Columns(run.log_steps)
-            cols.add("/events/log", LOG_TEXT, strs(run.log_text))
-            cols.add("/events/log", LOG_LEVEL, strs(run.log_level))
+            cols.add(schema.LOG, LOG_TEXT, strs(run.log_text))
+            cols.add(schema.LOG, LOG_LEVEL, strs(run.log_level))
             cols.send(rec)
 
     def _close(self) -> None:
