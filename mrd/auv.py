@@ -16,7 +16,7 @@ direction of its last move. Templates are data (offsets per heading), so a varia
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -66,9 +66,6 @@ class TemplateSet:
     auvt2: AuvTemplate
     auvt3: AuvTemplate
 
-    def by_name(self) -> Mapping[str, AuvTemplate]:
-        return {"AUVT1": self.auvt1, "AUVT2": self.auvt2, "AUVT3": self.auvt3}
-
 
 PAPER_READING = TemplateSet(
     name="paper-reading",
@@ -76,9 +73,6 @@ PAPER_READING = TemplateSet(
     auvt2=AuvTemplate("AUVT2", "next", _table(_front)),
     auvt3=AuvTemplate("AUVT3", "next", _table(_front)),
 )
-
-TEMPLATE_SETS: dict[str, TemplateSet] = {PAPER_READING.name: PAPER_READING}
-
 
 def ascii_drawing(template: AuvTemplate, heading: Heading) -> str:
     """A 5x5 drawing centred on R's current cell (R; X when it is itself an AUV), '#' = AUV, '+' = R's

@@ -160,14 +160,8 @@ class DStarLite:
     def rhs(self, cell: Cell) -> float:
         return self._rhs[self._id(cell)] / self._scale
 
-    def is_blocked(self, cell: Cell) -> bool:
-        return bool(self._blocked[self._id(cell)])
-
     def _public(self, key: tuple[float, float]) -> Key:
         return (key[0] / self._scale, key[1] / self._scale)
-
-    def calc_key(self, cell: Cell) -> Key:
-        return self._public(self._key(self._id(cell)))
 
     def start_key(self) -> Key:
         return self._public(self._key(self._start))

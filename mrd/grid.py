@@ -82,9 +82,3 @@ class Grid:
             raise ScenarioError(f"{what} ({x},{y}) is outside the {self.width}x{self.height} map")
         if self.is_obstacle(cell):
             raise ScenarioError(f"{what} ({x},{y}) is on an obstacle")
-
-    @classmethod
-    def from_obstacles(cls, blocked: npt.ArrayLike) -> Grid:
-        """A fully known grid from a boolean ``[y, x]`` obstacle mask."""
-        mask = np.asarray(blocked, dtype=bool)
-        return cls(np.where(mask, OBSTACLE, FREE).astype(np.uint8))

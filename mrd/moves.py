@@ -52,12 +52,6 @@ def snap_heading(dx: float, dy: float) -> Heading:
     return round(angle / (math.pi / 4)) % 8
 
 
-def turn_amount(heading: Heading, direction: Heading) -> int:
-    """Signed turn in 45-degree steps from ``heading`` to ``direction``: +1 right, -1 left, 4 = U-turn."""
-    d = (direction - heading) % 8
-    return d if d <= 4 else d - 8
-
-
 class TieBreak(Protocol):
     """Orders the directions to try first when successors are equally good."""
 
