@@ -173,3 +173,7 @@ class RunEnd:
     announced "no path"."""
     no_path: tuple[int, ...] = ()
     """Robots that stopped because obstacles leave them no path."""
+
+
+Event: TypeAlias = RunStart | StepRecord | RunEnd
+"""One item of a run's stream: ``RunStart``, then ``StepRecord``s, then ``RunEnd``."""

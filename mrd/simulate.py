@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 from mrd.errors import MrdError
-from mrd.events import RunEnd, RunStart, StepRecord
+from mrd.events import Event, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.mrdstar import MRDStarLite
 from mrd.naive import NaivePlanner
@@ -19,7 +19,6 @@ from mrd.planner_base import GridPlanner
 from mrd.robot import ACTIVE, AT_GOAL, STOPPED
 from mrd.scenario import Scenario
 
-Event = RunStart | StepRecord | RunEnd
 PlannerFactory = Callable[[Scenario, bool], GridPlanner]
 
 PLANNERS: dict[str, PlannerFactory] = {

@@ -12,9 +12,7 @@ import contextlib
 from collections.abc import Iterable
 from typing import Protocol, runtime_checkable
 
-from mrd.events import RunEnd, RunStart, StepRecord
-
-Event = RunStart | StepRecord | RunEnd
+from mrd.events import Event, RunEnd, RunStart, StepRecord
 
 
 @runtime_checkable

@@ -19,10 +19,8 @@ import numpy as np
 
 from mrd.analysis import names as n
 from mrd.analysis.load import Loaded
-from mrd.events import RunEnd, RunStart, StepRecord
+from mrd.events import Event, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
-
-Event = RunStart | StepRecord | RunEnd
 
 
 class RunCollector:
