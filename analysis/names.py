@@ -80,8 +80,10 @@ DEADLOCK_KINDS: tuple[str, ...] = (STALL, LIVELOCK, REVISIT)
 # this module imports no pandas, so ``mrd analyze --help`` can show them cheaply
 DEFAULT_K = 10
 """stall: moves without progress."""
-DEFAULT_MAX_PERIOD = 8
-"""livelock: longest cycle looked for."""
+DEFAULT_MAX_PERIOD = 16
+"""livelock: longest cycle looked for. 16 covers a robot circling a 2x3 block of cells (perimeter 10) or
+an 8-neighbour ring twice over; longer periods look more like wandering than like a livelock, and the
+detector's work grows with the period."""
 DEFAULT_MIN_REPEATS = 2
 """livelock: times the first configuration of a window recurs."""
 DEFAULT_MIN_VISITS = 3

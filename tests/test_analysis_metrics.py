@@ -131,6 +131,16 @@ def test_two_robot_livelock_is_one_episode_with_both_robots() -> None:
     assert rt[n.DEVIATION].isna().all()
 
 
+def test_a_cycle_of_period_12_is_a_livelock_not_a_stall() -> None:
+    # R1 circles the 12-cell ring round a 2x2 block, 3 times; its goal (6, 4) is never reached
+    ring = [(1, 1), (2, 1), (3, 1), (4, 1), (4, 2), (4, 3), (4, 4), (3, 4), (2, 4), (1, 4), (1, 3), (1, 2)]
+    r1 = ring * 3 + [ring[0]]
+    r2 = [(6, 0)] * len(r1)
+    _, _, dead, _ = analyse(*scene("ring", [r1, r2], [(6, 4), (6, 0)], shape=(6, 7)))
+    live = dead[dead[n.KIND] == n.LIVELOCK]
+    assert [(tuple(r[n.ROBOTS_INVOLVED]), int(r[n.PERIOD])) for r in live.to_dict("records")] == [((0,), 12)]
+
+
 def test_livelock_needs_two_recurrences() -> None:
     # (2,1),(3,1),(2,1),(3,1): the first configuration recurs once only -> not (yet) a livelock
     s = scene("short", [[(2, 1), (3, 1), (2, 1), (3, 1)], [(0, 4)] * 4], [(6, 1), (0, 4)])
