@@ -59,7 +59,8 @@ class ConflictEvent:
     template: str
     """``AUVT1``/``AUVT2``/``AUVT3``/``cell``: what was applied to ``target``."""
     cells: tuple[Cell, ...]
-    """The AUV cells added for ``target`` (after dropping its own cell and off-map cells)."""
+    """The cells the rule made AUVs for ``target`` (its own cell and off-map cells dropped), including
+    cells that already were AUVs from an earlier rule this step."""
 
 
 EscapeAction: TypeAlias = Literal["start", "replan", "done", "failed", "guard"]
