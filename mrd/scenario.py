@@ -10,6 +10,7 @@ exists but is absent from every robot's belief until sensed).
 
 from __future__ import annotations
 
+import difflib
 import fnmatch
 import tomllib
 from dataclasses import dataclass, field
@@ -280,9 +281,27 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if inside and builtin.is_file():  # a built-in name never reaches outside datasets/ (../../x)
         sc = read_scenario(builtin)
         return _renamed(sc, str(name_or_path))
+    if p.suffix.lower() == ".map" and p.exists():
+        raise MrdError(
+            f"{p} is a MovingAI map, not a scenario: run it with --map {p} --scen FILE.scen --agents N"
+        )
     if p.exists():
         return read_scenario(p)
-    raise MrdError(f"no scenario file or built-in scenario named {str(name_or_path)!r} (see `mrd scenarios`)")
+    raise MrdError(
+        f"no scenario file or built-in scenario named {str(name_or_path)!r}{_suggest(str(name_or_path))}"
+    )
+
+
+def _suggest(name: str) -> str:
+    """'; did you mean ...' with the closest built-in names, or the glob of a family the name starts."""
+    names = list_scenarios()
+    family = [n for n in names if n.startswith(f"{name}-")]
+    if family:
+        return f"; did you mean {name + '-*'!r} ({len(family)} scenes: {', '.join(family[:3])}...)?"
+    close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
+    if close:
+        return f"; did you mean {' or '.join(repr(c) for c in close)}? (see `mrd scenarios`)"
+    return " (see `mrd scenarios`)"
 
 
 def _renamed(sc: Scenario, name: str) -> Scenario:

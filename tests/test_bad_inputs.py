@@ -130,3 +130,17 @@ def test_record_checks_the_destination_can_be_written_before_running(
         else ["record", "paper/cst3-*", "-o", target]
     )
     assert target in _one_error(args, capsys)
+
+
+def test_unknown_names_get_suggestions(capsys: pytest.CaptureFixture[str]) -> None:
+    assert "did you mean 'paper/cst3-*'" in _one_error(["record", "paper/cst3"], capsys)
+    assert "did you mean 'paper/worked-example'" in _one_error(["run", "paper/worked-exampel"], capsys)
+
+
+def test_a_map_given_as_a_scenario_says_how_to_run_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    m = tmp_path / "tiny.map"
+    m.write_text("type octile\nheight 1\nwidth 2\nmap\n..\n")
+    line = _one_error(["record", str(m)], capsys)
+    assert "is a MovingAI map" in line and "--map" in line and "--scen" in line and "--agents" in line
