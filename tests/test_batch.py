@@ -531,6 +531,21 @@ def test_batch_out_naming_a_file_is_a_one_line_error(tmp_path: Path) -> None:
         run_batch(load_spec(spec), target, workers=1)
 
 
+def test_without_a_terminal_batch_prints_plain_progress_lines(tmp_path: Path) -> None:
+    spec = write_spec(tmp_path, GOOD)
+    r = subprocess.run(
+        [*CLI, "batch", str(spec), "--out", str(tmp_path / "out"), "--workers", "1"],
+        env=env(),
+        capture_output=True,  # stderr is a pipe, not a terminal: no progress bar
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    last = [line for line in r.stderr.splitlines() if line.startswith("progress: ")][-1]
+    total = int(last.split()[1].split("/")[1])
+    assert last.startswith(f"progress: {total}/{total} runs (ok {total}, failed 0)")
+
+
 # ---- Dask ----------------------------------------------------------------------------------------------
 def test_dask_cluster_gives_the_same_rows_as_the_local_pool(
     small_batch: tuple[Path, Path], tmp_path: Path

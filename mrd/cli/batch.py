@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import time
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -17,6 +18,8 @@ import typer
 from mrd.cli import app, fail
 from mrd.errors import MrdError
 
+PLAIN_PROGRESS_SECONDS = 10.0
+"""Without a terminal, a progress line at most this often (and one when the last run is done)."""
 SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://[^\s/]+(:\d+)?/?")
 """What ``--scheduler`` accepts: a Dask address (checked before anything runs or connects)."""
 
@@ -89,7 +92,7 @@ def batch_command(
         transient=False,
         disable=not console.is_terminal,
     )
-    state: dict[str, Any] = {"task": None, "ok": 0, "failed": 0}
+    state: dict[str, Any] = {"task": None, "ok": 0, "failed": 0, "todo": 0, "t0": 0.0, "last": 0.0}
 
     def on_start(total: int, todo: int) -> None:
         done = total - todo
@@ -97,6 +100,8 @@ def batch_command(
         where = f" on {scheduler or f'{n_workers} worker' + ('s' if n_workers > 1 else '')}" if todo else ""
         console.print(f"{bs.name}: {total} runs, {done} already done, {todo} to run{where}")
         state["task"] = progress.add_task(bs.name, total=todo, ok=0, failed=0)
+        state["todo"], state["t0"] = todo, time.monotonic()
+        state["last"] = state["t0"]
 
     def on_row(row: dict[str, Any]) -> None:
         key = "ok" if row["status"] == "ok" else "failed"
@@ -109,6 +114,14 @@ def batch_command(
                 highlight=False,
             )
         progress.update(state["task"], advance=1, ok=state["ok"], failed=state["failed"])
+        if not console.is_terminal:  # nohup, CI, a pipe: no bar, so a plain line now and then
+            now, finished = time.monotonic(), state["ok"] + state["failed"]
+            if now - state["last"] >= PLAIN_PROGRESS_SECONDS or finished == state["todo"]:
+                state["last"] = now
+                counts = f"ok {state['ok']}, failed {state['failed']}"
+                elapsed = now - state["t0"]
+                line = f"progress: {finished}/{state['todo']} runs ({counts}), {elapsed:.0f} s"
+                console.print(line, highlight=False)
 
     try:
         with progress:
