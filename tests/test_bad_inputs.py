@@ -144,3 +144,23 @@ def test_a_map_given_as_a_scenario_says_how_to_run_it(
     m.write_text("type octile\nheight 1\nwidth 2\nmap\n..\n")
     line = _one_error(["record", str(m)], capsys)
     assert "is a MovingAI map" in line and "--map" in line and "--scen" in line and "--agents" in line
+
+
+def test_view_of_a_folder_opens_every_recording_in_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import subprocess
+
+    with pytest.raises(SystemExit):
+        main(["record", "paper/cst3-*", "-o", str(tmp_path / "runs")])
+    calls: list[list[str]] = []
+    monkeypatch.setattr(subprocess, "call", lambda cmd: calls.append([str(c) for c in cmd]) or 0)
+    with pytest.raises(SystemExit) as exc:
+        main(["view", "--web", str(tmp_path / "runs")])
+    assert exc.value.code == 0
+    (cmd,) = calls
+    files = cmd[cmd.index("--") + 1 :]
+    assert len(files) == 8 and all(f.endswith(".rrd") for f in files)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert "no .rrd files" in _one_error(["view", str(empty)], capsys)

@@ -234,23 +234,30 @@ def _has_display() -> bool:
 
 @app.command("view")
 def view_command(
-    file: Path = typer.Argument(..., help="A .rrd recording."),  # noqa: B008
+    file: Path = typer.Argument(..., help="A .rrd recording, or a folder: every .rrd in it."),  # noqa: B008
     web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 instead of a window."),
 ) -> None:
-    """Open a recording in the Rerun viewer shipped with rerun-sdk."""
-    if not file.is_file():
-        raise fail(f"{file}: no such file")
+    """Open recordings in the Rerun viewer shipped with rerun-sdk."""
+    if file.is_dir():
+        files = sorted(p for p in file.glob("*.rrd") if p.is_file() and not p.name.startswith("."))
+        if not files:
+            raise fail(f"{file}: no .rrd files in this folder")
+    elif file.is_file():
+        files = [file]
+    else:
+        raise fail(f"{file}: no such file or folder")
     try:
         exe = _rerun_binary()
     except MrdError as exc:
         raise fail(str(exc)) from None
     # options first, then `--`: a file named like an option (./--version) stays a file
+    paths = [str(f) for f in files]
     if web:
-        cmd = [exe, "--web-viewer", "--bind", "127.0.0.1", "--", str(file)]
+        cmd = [exe, "--web-viewer", "--bind", "127.0.0.1", "--", *paths]
     elif not _has_display():
         raise fail(f"no display to open a viewer window on; try: mrd view --web {file} (serves on 127.0.0.1)")
     else:
-        cmd = [exe, "--", str(file)]
+        cmd = [exe, "--", *paths]
     try:
         code = subprocess.call(cmd)
     except KeyboardInterrupt:
