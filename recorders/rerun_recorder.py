@@ -35,7 +35,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun_bindings
 
-from mrd import __version__, schema
+from mrd import __version__, schema, tempfiles
 from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
@@ -416,7 +416,8 @@ class RerunRecorder:
         self._field_bytes = 0
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp_path = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp")
+        tempfiles.remove_stale(self.path.parent, self.path)  # left by a killed earlier recording of it
+        self.tmp_path = tempfiles.temp_for(self.path)
         rec = rr.RecordingStream(
             schema.APPLICATION_ID,
             recording_id=self.recording_id or default_recording_id(start.scenario, start.planner),

@@ -446,7 +446,8 @@ def test_killed_batch_resumes_without_redoing_finished_runs(tmp_path: Path) -> N
         assert p.stat().st_mtime_ns == mtime and p.read_bytes() == data
     rerun = {line.split("\t")[0] for line in log.read_text().splitlines()}
     assert rerun == set(scenes) - done_scenes  # every unfinished run, and nothing else, ran again
-    assert not list((out / "results").glob(".*.tmp")) and not list((out / "runs").glob(".*.tmp"))
+    left = [*(out / "results").glob(".*.tmp"), *(out / "runs").glob(".*.tmp")]
+    assert not left, left
 
 
 # ---- faults --------------------------------------------------------------------------------------------

@@ -40,7 +40,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from mrd import __version__
+from mrd import __version__, tempfiles
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError, load_plugins
 from mrd.errors import MrdError
 from mrd.scenario import Scenario, read_toml
@@ -169,7 +169,7 @@ def write_result(out: Path, row: dict[str, Any]) -> Path:
 
     dest = result_path(out, row["run_id"])
     dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = tempfiles.temp_for(dest)
     table = pa.Table.from_pylist([{c: row.get(c) for c in RESULT_COLUMNS}], schema=_schema())
     try:
         with open(tmp, "wb") as fh:
@@ -857,13 +857,10 @@ def run_batch(
 
 
 def _remove_leftovers(out: Path) -> None:
-    """Temp files of runs that were in flight when an earlier invocation was killed (one batch per folder)."""
+    """mrd's own temp files of runs that were in flight when an earlier invocation was killed (their
+    process is gone); other files, and temps of a writer still running, are left alone."""
     for sub in (RESULTS_DIR, RUNS_DIR):
-        folder = out / sub
-        if folder.is_dir():
-            for p in folder.glob(".*.tmp"):
-                with contextlib.suppress(OSError):
-                    p.unlink()
+        tempfiles.remove_stale(out / sub)
 
 
 def _write_manifest(out: Path, spec: BatchSpec, plan: Plan) -> None:
@@ -879,7 +876,7 @@ def _write_manifest(out: Path, spec: BatchSpec, plan: Plan) -> None:
         ],
     }
     dest = out / "batch.json"
-    tmp = dest.with_name(f".batch.json.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = tempfiles.temp_for(dest)
     tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     os.replace(tmp, dest)
 
