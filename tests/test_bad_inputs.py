@@ -109,12 +109,24 @@ def test_view_passes_the_file_after_a_double_dash(
         main(["record", "paper/worked-example", "-o", str(tmp_path / "w.rrd")])
     (tmp_path / "w.rrd").rename(rrd)
     calls: list[list[str]] = []
-    monkeypatch.setattr(subprocess, "call", lambda cmd: calls.append([str(c) for c in cmd]) or 0)
+    envs: list[dict[str, str]] = []
+
+    def call(cmd: list[str], env: dict[str, str]) -> int:
+        calls.append([str(c) for c in cmd])
+        envs.append(env)
+        return 0
+
+    monkeypatch.setattr(subprocess, "call", call)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    capsys.readouterr()
     with pytest.raises(SystemExit) as exc:
         main(["view", "--web", str(rrd)])
     assert exc.value.code == 0
     (cmd,) = calls
     assert cmd[-2:] == ["--", str(rrd)] and "127.0.0.1" in cmd
+    assert "127.0.0.1 only" in capsys.readouterr().err
+    assert envs[0].get("BROWSER") == "true"  # no display: no browser is started
 
 
 @pytest.mark.skipif(
@@ -154,13 +166,14 @@ def test_view_of_a_folder_opens_every_recording_in_it(
     with pytest.raises(SystemExit):
         main(["record", "paper/cst3-*", "-o", str(tmp_path / "runs")])
     calls: list[list[str]] = []
-    monkeypatch.setattr(subprocess, "call", lambda cmd: calls.append([str(c) for c in cmd]) or 0)
+    monkeypatch.setattr(subprocess, "call", lambda cmd, **kw: calls.append([str(c) for c in cmd]) or 0)
     with pytest.raises(SystemExit) as exc:
         main(["view", "--web", str(tmp_path / "runs")])
     assert exc.value.code == 0
     (cmd,) = calls
     files = cmd[cmd.index("--") + 1 :]
     assert len(files) == 8 and all(f.endswith(".rrd") for f in files)
+    capsys.readouterr()
     empty = tmp_path / "empty"
     empty.mkdir()
     assert "no .rrd files" in _one_error(["view", str(empty)], capsys)

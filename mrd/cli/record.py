@@ -252,14 +252,18 @@ def view_command(
         raise fail(str(exc)) from None
     # options first, then `--`: a file named like an option (./--version) stays a file
     paths = [str(f) for f in files]
+    env = dict(os.environ)
     if web:
         cmd = [exe, "--web-viewer", "--bind", "127.0.0.1", "--", *paths]
+        if not _has_display():
+            env["BROWSER"] = "true"  # no display: the viewer must not try to start a browser
+        typer.echo("serving the web viewer on 127.0.0.1 only: open the URL it prints; Ctrl-C stops", err=True)
     elif not _has_display():
         raise fail(f"no display to open a viewer window on; try: mrd view --web {file} (serves on 127.0.0.1)")
     else:
         cmd = [exe, "--", *paths]
     try:
-        code = subprocess.call(cmd)
+        code = subprocess.call(cmd, env=env)
     except KeyboardInterrupt:
         raise typer.Exit(130) from None
     raise typer.Exit(code)
