@@ -88,6 +88,18 @@ def _with_goals(s: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:
 _VARIANT_SUFFIXES = frozenset({"n", "ne", "e", "se", "s", "sw", "w", "nw"})
 
 
+def wilson(successes: int, runs: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval for a success rate (95% for z = 1.96): sound at 0 or all successes and for
+    few runs, where the normal approximation is not."""
+    if runs <= 0:
+        return (math.nan, math.nan)
+    p = successes / runs
+    denom = 1 + z * z / runs
+    centre = (p + z * z / (2 * runs)) / denom
+    half = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
 def family(scenario: str) -> str:
     """Scenario family: the name without a last ``-<variant>``, where a variant is a heading (the CST
     scenes: ``paper/cst2-ne``) or a number (MovingAI agent counts: ``maze-32-32-2-random-1-40``); any

@@ -22,6 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Polygon, Rectangle
 from matplotlib.ticker import MaxNLocator
+from mrd.analysis import metrics as m
 from mrd.analysis import names as n
 
 from mrd import palette
@@ -205,8 +206,28 @@ def metric_figure(
             raise ValueError(f"the runs have no {metric!r} column")
         t[value] = pd.to_numeric(t[value].astype("Float64"), errors="coerce")
         for j, planner in enumerate(planners):
-            g = t[t[n.PLANNER] == planner].groupby(n.ROBOTS)[value].mean().sort_index()
-            ax.plot(g.index.to_numpy(), g.to_numpy(dtype=float), "o-", color=robot_colour(j), label=planner)
+            grouped = t[t[n.PLANNER] == planner].groupby(n.ROBOTS)[value]
+            g = grouped.mean().sort_index()
+            counts = grouped.count().reindex(g.index)
+            xs, colour = g.index.to_numpy(), robot_colour(j)
+            ax.plot(xs, g.to_numpy(dtype=float), "o-", color=colour, label=planner)
+            if metric == n.SUCCESS_RATE:  # Wilson 95% interval of each rate
+                sums = grouped.sum().reindex(g.index)
+                band = [m.wilson(int(k), int(c)) for k, c in zip(sums, counts, strict=True)]
+            else:  # interquartile range of the runs
+                band = list(
+                    zip(
+                        grouped.quantile(0.25).reindex(g.index),
+                        grouped.quantile(0.75).reindex(g.index),
+                        strict=True,
+                    )
+                )
+            lo, hi = (np.asarray(b, dtype=float) for b in zip(*band, strict=True))
+            ax.fill_between(xs, lo, hi, color=colour, alpha=0.15, linewidth=0)
+            for x, y, c in zip(xs, g.to_numpy(dtype=float), counts, strict=True):
+                ax.annotate(
+                    f"n={int(c)}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour
+                )
         if metric == n.SUCCESS_RATE:
             ax.set_ylim(-0.03, 1.05)
         ax.set_ylabel(metric if metric == n.SUCCESS_RATE else f"mean {metric}")
@@ -238,7 +259,12 @@ def metric_figure(
     else:
         ax.set_xlabel("planner / robots")
     ax.grid(alpha=0.3)
-    ax.set_title(f"{metric} vs number of robots ({len(run_table)} runs)", fontsize=11)
+    band = (
+        " (band: Wilson 95%)"
+        if metric == n.SUCCESS_RATE
+        else (" (band: IQR)" if metric in RUN_METRICS else "")
+    )
+    ax.set_title(f"{metric} vs number of robots ({len(run_table)} runs){band}", fontsize=11)
     if metric in RUN_METRICS:
         ax.legend(fontsize=8)
     return fig

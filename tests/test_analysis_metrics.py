@@ -343,3 +343,12 @@ def test_docs_embed_the_metric_table_from_names() -> None:
     text = (Path(__file__).resolve().parents[1] / "docs" / "analysis.md").read_text()
     block = text.split("<!-- metrics-table:begin -->")[1].split("<!-- metrics-table:end -->")[0]
     assert block.strip() == n.metrics_markdown().strip()
+
+
+def test_wilson_interval_known_answers() -> None:
+    # 8 of 10: centre (0.8 + 1.96^2/20) / (1 + 1.96^2/10), the textbook 95% interval (0.490, 0.943)
+    lo, hi = m.wilson(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
+    lo, hi = m.wilson(0, 5)  # no success: the interval still has width, from 0
+    assert lo == 0.0 and hi == pytest.approx(0.4345, abs=1e-4)
+    assert m.wilson(5, 5)[1] == 1.0
