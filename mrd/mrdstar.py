@@ -259,7 +259,7 @@ class MRDStarLite(GridPlanner):
                 return  # both stay: they already share a cell (duplicate starts); holding cannot help
             k = next((m for m in movers if self.robots[m].forced is None), movers[0])
             self.robots[k].forced = self.robots[k].pos
-            escapes.append(EscapeEvent(step, "guard", k, f"collision with R{i if k == j else j}", (), (i, j)))
+            escapes.append(EscapeEvent(step, "guard", k, "collision", (), (i, j)))  # group: both robots
 
     def apply(self, record: StepRecord) -> None:
         before = [r.pos for r in self.robots]

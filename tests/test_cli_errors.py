@@ -3,6 +3,8 @@ every command and every option that takes a typed value, and for usage mistakes.
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from mrd.cli import main
@@ -62,6 +64,10 @@ def test_usage_mistakes_are_one_error_line(argv: list[str], capsys: pytest.Captu
     assert len(lines) == 1 and lines[0].startswith("error: "), err
 
 
+def _has_flag(help_text: str, flag: str) -> bool:
+    return re.search(rf"(?<![\w-]){re.escape(flag)}(?![\w-])", help_text) is not None
+
+
 def test_short_help_works(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _err = _run(["run", "-h"], capsys)
     assert code == 0 and "Usage" in out
@@ -72,10 +78,10 @@ def test_every_command_that_writes_takes_dash_o_and_out(
     command: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     code, out, _err = _run([command, "-h"], capsys)
-    assert code == 0 and "--out" in out and "-o" in out
+    assert code == 0 and "--out" in out and _has_flag(out, "-o")  # "-o" alone, not inside "--out"
 
 
 @pytest.mark.parametrize("command", ["analyze", "batch"])
 def test_every_command_with_workers_takes_dash_j(command: str, capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _err = _run([command, "-h"], capsys)
-    assert code == 0 and "--workers" in out and "-j" in out
+    assert code == 0 and "--workers" in out and _has_flag(out, "-j")

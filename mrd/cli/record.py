@@ -190,7 +190,8 @@ def _targets(names: list[str], output: Path | None, folder_mode: bool) -> list[P
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise MrdError(f"-o {folder}: cannot create the folder: {exc.strerror or exc}") from None
-        return [_writable(folder / f) for f in files]
+        _writable(folder / files[0])  # one probe: every target is in this folder
+        return [folder / f for f in files]
     if output is None:
         return [_writable(Path(files[0]))]
     if output.is_dir():
