@@ -29,6 +29,7 @@ import numpy as np
 
 from mrd.errors import MapFormatError
 from mrd.grid import FREE, MAX_MAP_CELLS, OBSTACLE, Cell, Grid
+from mrd.inputs import read_input_text
 
 MAP_CHARS: dict[str, np.uint8] = {
     ".": FREE,
@@ -46,20 +47,8 @@ SCEN_FIELDS = 9
 
 
 def read_text(path: str | Path) -> str:
-    """A text file's contents, with unreadable or non-text files reported as MapFormatError."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise MapFormatError("no such file", str(p)) from None
-    except IsADirectoryError:
-        raise MapFormatError("is a directory, not a file", str(p)) from None
-    except OSError as exc:
-        raise MapFormatError(f"cannot read: {exc.strerror or exc}", str(p)) from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise MapFormatError(f"not a text file (byte {exc.start} is not UTF-8)", str(p)) from None
+    """A text file's contents (size-limited, regular files only), errors as MapFormatError."""
+    return read_input_text(path)
 
 
 def _lines(text: str) -> list[str]:

@@ -23,6 +23,7 @@ import numpy.typing as npt
 from mrd.builtin import datasets_root
 from mrd.errors import MapFormatError, MrdError, ScenarioError
 from mrd.grid import FREE, OBSTACLE, UNKNOWN, Cell, Grid
+from mrd.inputs import read_input_text
 from mrd.moves import MoveModel
 
 TRUTH_FREE = np.uint8(0)
@@ -241,14 +242,12 @@ def read_toml(text: str) -> dict[str, Any]:
 
 def read_scenario(path: str | Path) -> Scenario:
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise MrdError(f"{p}: no such scenario file")
     try:
-        data = read_toml(p.read_text(encoding="utf-8"))
+        data = read_toml(read_input_text(p))
     except tomllib.TOMLDecodeError as exc:
         raise MapFormatError(f"not valid TOML: {exc}", str(p)) from None
-    except UnicodeDecodeError:
-        raise MapFormatError("not a UTF-8 text file", str(p)) from None
     return parse_scenario(data, str(p), p.parent)
 
 

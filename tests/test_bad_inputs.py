@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
 
 from mrd.cli import main
+from mrd.errors import MapFormatError
+from mrd.inputs import MAX_INPUT_BYTES, read_input
 
 SCENE = """{head}
 [map]
@@ -177,3 +180,61 @@ def test_view_of_a_folder_opens_every_recording_in_it(
     empty = tmp_path / "empty"
     empty.mkdir()
     assert "no .rrd files" in _one_error(["view", str(empty)], capsys)
+
+
+def _special_files(tmp_path: Path) -> list[Path]:
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    return [fifo, Path("/dev/zero")]
+
+
+def test_special_files_are_refused_instead_of_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A FIFO used to hang forever and /dev/zero to read until the process was killed."""
+    for f in _special_files(tmp_path):
+        calls = [
+            ["run", "--map", str(f), "--scen", "x.scen", "--agents", "2"],
+            ["path", str(f), "--start", "0,0", "--goal", "1,1"],
+            ["run", str(f)],
+            ["batch", str(f), "--out", str(tmp_path / "o"), "--dry-run"],
+        ]
+        toml = tmp_path / "s.toml"
+        toml.write_text(f'[map]\nfile = "{f}"\n[[robots]]\nstart = [0, 0]\ngoal = [1, 1]\n')
+        calls.append(["run", str(toml)])
+        for argv in calls:
+            assert "not a regular file" in _one_error(argv, capsys), argv
+
+
+def test_inputs_beyond_the_size_limit_are_refused_before_reading(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    big = tmp_path / "big.map"
+    with open(big, "wb") as fh:  # sparse: no disk used
+        fh.truncate(MAX_INPUT_BYTES + 1)
+    assert "more than the" in _one_error(["path", str(big), "--start", "0,0", "--goal", "1,1"], capsys)
+    spec = tmp_path / "big.toml"
+    os.link(big, spec)
+    assert "more than the" in _one_error(["run", str(spec)], capsys)
+    assert "more than the" in _one_error(
+        ["batch", str(spec), "--out", str(tmp_path / "o"), "--dry-run"], capsys
+    )
+
+
+def test_read_input_reads_at_most_the_limit(tmp_path: Path) -> None:
+    f = tmp_path / "f.txt"
+    f.write_bytes(b"x" * 11)
+    assert read_input(f, limit=11) == b"x" * 11
+    with pytest.raises(MapFormatError, match="more than the 10 bytes"):
+        read_input(f, limit=10)
+
+
+def test_a_plot_too_large_to_draw_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """10000x10000 used to be accepted and then killed at 4 GiB."""
+    rrd = tmp_path / "demo.rrd"
+    with pytest.raises(SystemExit):
+        main(["record", "paper/demo", "-o", str(rrd)])
+    capsys.readouterr()
+    msg = _one_error(["plot", str(rrd), "--size", "10000x10000", "-o", str(tmp_path / "p.png")], capsys)
+    assert "--size" in msg and "4000x4000" in msg
+    assert not (tmp_path / "p.png").exists()

@@ -43,6 +43,7 @@ from typing import Any
 from mrd import __version__, tempfiles
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError, load_plugins
 from mrd.errors import MrdError
+from mrd.inputs import read_input_text
 from mrd.scenario import Scenario, read_toml
 from mrd.validate import VIOLATION_KINDS
 
@@ -290,9 +291,9 @@ def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
 def _map_name_of(path: Path, default: str) -> str:
     """The map's file stem when a scenario file takes its map from a file, else ``default``."""
     try:
-        data = read_toml(path.read_text(encoding="utf-8"))
+        data = read_toml(read_input_text(path))
         mf = data.get("map", {}).get("file")
-    except (OSError, tomllib.TOMLDecodeError, AttributeError, UnicodeDecodeError):
+    except (MrdError, tomllib.TOMLDecodeError, AttributeError):
         return default
     return Path(mf).stem if isinstance(mf, str) else default
 

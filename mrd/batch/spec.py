@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 from mrd.builtin import datasets_root
 from mrd.errors import MrdError
+from mrd.inputs import read_input_text
 from mrd.scenario import read_toml
 
 Detail = Literal["none", "summary", "standard", "full"]
@@ -127,8 +128,10 @@ def resolve_spec_path(name_or_path: str | os.PathLike[str]) -> Path:
     builtin = datasets_root() / BATCHES_DIR / f"{name_or_path}.toml"
     if "/" not in str(name_or_path) and builtin.is_file():
         return builtin
+    if p.is_dir():
+        raise MrdError(f"{p}: is a directory, not a file")
     if p.exists():
-        raise MrdError(f"{p}: not a file")
+        return p  # a FIFO or device: read_input refuses it with the reason
     known = ", ".join(builtin_batches()) or "none"
     raise MrdError(f"no batch spec file or built-in batch named {str(name_or_path)!r} (built-in: {known})")
 
@@ -175,11 +178,9 @@ def load_spec(name_or_path: str | os.PathLike[str]) -> BatchSpec:
     path = resolve_spec_path(name_or_path)
     src = str(path)
     try:
-        data = read_toml(path.read_text(encoding="utf-8"))
+        data = read_toml(read_input_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(src, "", f"not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise SpecError(src, "", "not a UTF-8 text file") from None
     return parse_spec(data, path)
 
 

@@ -35,13 +35,18 @@ class Format(StrEnum):
     json = "json"
 
 
+MAX_PLOT_SIDE = 4000
+"""Pixels per side of ``mrd plot``: a 4000x4000 figure takes about 1 GiB in matplotlib (measured), and
+10000x10000 was killed at 4 GiB."""
+
+
 def _parse_size(size: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in size.lower().split("x"))
     except ValueError:
         raise fail(f"--size must look like 800x600, not {size!r}") from None
-    if w < 50 or h < 50 or w > 10_000 or h > 10_000:
-        raise fail(f"--size must be between 50x50 and 10000x10000 pixels, not {size!r}")
+    if w < 50 or h < 50 or w > MAX_PLOT_SIDE or h > MAX_PLOT_SIDE:
+        raise fail(f"--size must be between 50x50 and {MAX_PLOT_SIDE}x{MAX_PLOT_SIDE} pixels, not {size!r}")
     return w, h
 
 
@@ -299,7 +304,8 @@ def plot_command(
         str | None,
         typer.Option(
             "--size",
-            help="Image size in pixels, WIDTHxHEIGHT (default 800x800 for a run, 900x600 for a metric).",
+            help="Image size in pixels, WIDTHxHEIGHT, at most 4000x4000 (default 800x800 for a run, 900x600"
+            " for a metric).",
         ),
     ] = None,
     dpi: Annotated[
