@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ from matplotlib.ticker import MaxNLocator
 from mrd.analysis import metrics as m
 from mrd.analysis import names as n
 
-from mrd import palette
+from mrd import palette, tempfiles
 
 DEFAULT_SIZE = (800, 800)
 DEFAULT_DPI = 100
@@ -61,8 +62,11 @@ def _figure(size: tuple[int, int], dpi: int) -> Figure:
 
 
 def save(fig: Figure, path: str | os.PathLike[str]) -> None:
-    """Write the figure at its own size and dpi (PNG, SVG, PDF... by extension)."""
-    fig.savefig(os.fspath(path), dpi=fig.dpi)
+    """Write the figure at its own size and dpi (PNG, SVG, PDF... by extension), whole or not at all."""
+    dest = Path(path)
+    fmt = dest.suffix.lstrip(".").lower() or "png"
+    with tempfiles.atomic_file(dest) as fh:
+        fig.savefig(fh, dpi=fig.dpi, format=fmt)
 
 
 def trajectory_figure(

@@ -8,10 +8,13 @@ the temps of a writer that is still running, not files mrd did not create.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 PREFIX = ".mrd-"
 SUFFIX = ".tmp"
@@ -24,6 +27,27 @@ def _tag(name: str) -> str:
 def temp_for(dest: Path) -> Path:
     """A fresh temp path beside ``dest`` for this process."""
     return dest.with_name(f"{PREFIX}{os.getpid()}-{_tag(dest.name)}-{uuid.uuid4().hex[:8]}{SUFFIX}")
+
+
+@contextlib.contextmanager
+def atomic_file(dest: Path) -> Iterator[BinaryIO]:
+    """A binary file that appears as ``dest`` only when everything written reached the disk.
+
+    The data goes to a temp file beside ``dest``; on leaving the block it is flushed, fsynced and closed
+    (each of which raises on a full disk), then renamed over ``dest``. On any error the temp file is
+    removed and the error propagates: ``dest`` is either the old file, absent, or whole.
+    """
+    tmp = temp_for(dest)
+    try:
+        with open(tmp, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, dest)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
 
 
 def _alive(pid: int) -> bool:

@@ -5,6 +5,7 @@ Fault tests use the misbehaving planners of ``tests/batch_plugins.py``, loaded a
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -448,6 +449,63 @@ def test_killed_batch_resumes_without_redoing_finished_runs(tmp_path: Path) -> N
     assert rerun == set(scenes) - done_scenes  # every unfinished run, and nothing else, ran again
     left = [*(out / "results").glob(".*.tmp"), *(out / "runs").glob(".*.tmp")]
     assert not left, left
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        text = (task / "children").read_text().split()
+        out.extend(int(c) for c in text)
+    return out
+
+
+def _gone(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()[0]
+    except OSError:
+        return True
+    return state == "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc to find the workers")
+def test_workers_exit_when_the_driver_alone_is_killed(tmp_path: Path) -> None:
+    """SIGKILL of the driver (not its process group) used to leave both workers running for minutes."""
+    spec = write_spec(
+        tmp_path,
+        """\
+        scenarios = ["paper/cst2-n", "paper/cst2-s", "paper/cst2-e", "paper/cst2-w"]
+        planners = ["test-slow"]
+        plugins = ["tests.batch_plugins"]
+        detail = "summary"
+    """,
+    )
+    e = {**env(), "MRD_TEST_SLOW_DELAY": "5"}
+    proc = subprocess.Popen(
+        [*CLI, "batch", str(spec), "--out", str(tmp_path / "out"), "--workers", "2"],
+        env=e,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers) < 2:
+            assert proc.poll() is None, "the batch ended before it could be killed"
+            assert time.monotonic() < deadline, "the workers did not start"
+            kids = _children(proc.pid)
+            workers = [c for c in kids if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
+            time.sleep(0.1)
+        time.sleep(0.5)
+        proc.kill()  # the driver only
+        proc.wait()
+        deadline = time.monotonic() + 10
+        while not all(_gone(w) for w in workers):
+            assert time.monotonic() < deadline, f"workers {workers} outlived their driver"
+            time.sleep(0.1)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
 
 
 # ---- faults --------------------------------------------------------------------------------------------

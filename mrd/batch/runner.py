@@ -27,6 +27,7 @@ import os
 import signal
 import socket
 import sys
+import threading
 import time
 import tomllib
 import traceback
@@ -170,18 +171,9 @@ def write_result(out: Path, row: dict[str, Any]) -> Path:
 
     dest = result_path(out, row["run_id"])
     dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = tempfiles.temp_for(dest)
     table = pa.Table.from_pylist([{c: row.get(c) for c in RESULT_COLUMNS}], schema=_schema())
-    try:
-        with open(tmp, "wb") as fh:
-            pq.write_table(table, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
+    with tempfiles.atomic_file(dest) as fh:
+        pq.write_table(table, fh)
     return dest
 
 
@@ -516,9 +508,25 @@ def _context() -> Any:
     return mp.get_context("spawn")
 
 
-def _worker_init() -> None:
-    """Ctrl-C goes to the whole process group: only the driver handles it (and stops the workers)."""
+ORPHAN_POLL_SECONDS = 0.5
+"""How often a worker checks that its driver still exists."""
+
+
+def _exit_when_orphaned(driver: int) -> None:
+    """Exit at once when the driver is gone: a SIGKILLed driver cannot stop its workers, and orphans
+    would keep running (and hold the driver's stdout/stderr open) for minutes."""
+    while True:
+        time.sleep(ORPHAN_POLL_SECONDS)
+        if os.getppid() != driver:  # re-parented: the driver died
+            os._exit(1)
+
+
+def _worker_init(driver: int) -> None:
+    """Ctrl-C goes to the whole process group: only the driver handles it (and stops the workers).
+
+    A daemon thread watches the driver and ends the worker when the driver is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_when_orphaned, args=(driver,), daemon=True).start()
 
 
 class _Slot:
@@ -542,7 +550,9 @@ class _Slot:
 
     def start(self) -> None:
         """Start a fresh process and let it import everything (``warming`` until done)."""
-        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=_context(), initializer=_worker_init)
+        self.pool = ProcessPoolExecutor(
+            max_workers=1, mp_context=_context(), initializer=_worker_init, initargs=(os.getpid(),)
+        )
         self.future = self.pool.submit(warm_up, self.plugins)
         self.procs = []
         self._procs()
@@ -877,9 +887,8 @@ def _write_manifest(out: Path, spec: BatchSpec, plan: Plan) -> None:
         ],
     }
     dest = out / "batch.json"
-    tmp = tempfiles.temp_for(dest)
-    tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, dest)
+    with tempfiles.atomic_file(dest) as fh:
+        fh.write((json.dumps(doc, indent=1) + "\n").encode("utf-8"))
 
 
 def summary_rows(results: Any) -> list[dict[str, Any]]:

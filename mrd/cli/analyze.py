@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Annotated, cast
 
 import typer
 
+from mrd import tempfiles
+
 # names imports no pandas (only the detector defaults are needed here; the rest is imported lazily)
 from mrd.analysis import names as _names
 from mrd.cli import app, fail
@@ -133,7 +135,8 @@ def _write_tables_into(tables: dict[str, pd.DataFrame], out: Path, fmt: Format) 
     for name, df in tables.items():
         path = out / f"{name}.{'csv' if fmt == Format.csv else 'parquet'}"
         if fmt == Format.csv:
-            df.to_csv(path, index=False)
+            with tempfiles.atomic_file(path) as fh:
+                df.to_csv(fh, index=False)
         else:
             flat = df.copy()
             for (
@@ -141,7 +144,8 @@ def _write_tables_into(tables: dict[str, pd.DataFrame], out: Path, fmt: Format) 
             ) in flat.columns:  # Parquet needs one type per column: object columns of mixed content -> str
                 if flat[c].dtype == object and not flat[c].map(lambda v: isinstance(v, list)).all():
                     flat[c] = flat[c].map(lambda v: v if v is None else str(v))
-            flat.to_parquet(path, index=False)
+            with tempfiles.atomic_file(path) as fh:
+                flat.to_parquet(fh, index=False)
         written.append(path)
     return written
 
@@ -359,6 +363,8 @@ def plot_command(
             )
         output.parent.mkdir(parents=True, exist_ok=True)
         pl.save(fig, output)
-    except (ValueError, OSError) as exc:
+    except OSError as exc:  # a full disk, a read-only folder...: nothing is left under the name
+        raise fail(f"-o {output}: {exc.strerror or exc}") from None
+    except ValueError as exc:
         raise fail(str(exc)) from None
     typer.echo(f"wrote {output}")
