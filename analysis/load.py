@@ -10,7 +10,8 @@ Tables (all keyed by ``run``; see ``mrd.analysis.names``):
 * ``runs``: one row per file (file, scenario, planner, seed, width, height, robots, version, cost, ...);
 * ``robots``: (run, robot, robot_id, start_x, start_y, goal_x, goal_y), robot = priority index;
 * ``steps``: (run, step, robot, x, y, action) for steps 0..T; ``action`` is empty at step T (no move);
-* ``conflicts``: (run, step, higher, lower, target, type, template, n_cells), robots as indices;
+* ``conflicts``: (run, step, higher, lower, target, type, template, n_cells, n_cells_total), robots
+  as indices;
 * ``planner``: (run, step, robot, km, k1, k2, top_k1, top_k2, queue_size, expansions, g, rhs, replan_us),
   steps 0..T-1 (D* fields empty at steps where the robot did not run UpdatePath);
 * ``maps``: run -> ground truth ``[y, x]`` uint8; ``sensed``: run -> bool ``[y, x]`` of cells some robot's
@@ -445,10 +446,13 @@ def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordB
     e = _Entity(ent)
     index = {rid: i for i, rid in enumerate(ids)}
     cols = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells")
-    data, lengths = _event_columns(p, schema.CONFLICTS, e, cols)
+    has_new = e.has("new_cells")  # older recordings store only the rule's cells
+    data, lengths = _event_columns(p, schema.CONFLICTS, e, (*cols, "new_cells") if has_new else cols)
     for c in (n.HIGHER, n.LOWER, n.TARGET):
         data[c] = _robot_indices(p, "conflict", data[c], index)
-    data["n_cells"] = np.asarray(data["n_cells"], dtype=np.int64)
+    data[n.N_CELLS_TOTAL] = np.asarray(data.pop("n_cells"), dtype=np.int64)
+    new = data.pop("new_cells") if has_new else np.full(len(data[n.N_CELLS_TOTAL]), MISSING_INT)
+    data[n.N_CELLS] = np.asarray(new, dtype=np.int64)
     return {n.STEP: np.repeat(e.steps, lengths), **data}
 
 
@@ -494,12 +498,14 @@ TABLE_COLUMNS: dict[str, list[str]] = {
              n.STATUS, n.STEPS_TAKEN, n.DESCRIPTION],
     "robots": [n.RUN, n.ROBOT, n.ROBOT_ID, n.START_X, n.START_Y, n.GOAL_X, n.GOAL_Y],
     "steps": [n.RUN, n.STEP, n.ROBOT, n.X, n.Y, n.ACTION],
-    "conflicts": [n.RUN, n.STEP, n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells"],
+    "conflicts": [n.RUN, n.STEP, n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, n.N_CELLS, n.N_CELLS_TOTAL],
     "escapes": [n.RUN, n.STEP, n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, n.GROUP_SIZE, n.PLAN_STEPS],
     "planner": PLANNER_COLUMNS,
 }  # fmt: skip
 _INT_COLUMNS = {n.STEP, n.ROBOT, n.X, n.Y, n.START_X, n.START_Y, n.GOAL_X, n.GOAL_Y, n.HIGHER, n.LOWER,
-                n.TARGET, "n_cells", n.TRIGGER, n.GROUP_SIZE, n.PLAN_STEPS}  # fmt: skip
+                n.TARGET, n.N_CELLS_TOTAL, n.TRIGGER, n.GROUP_SIZE, n.PLAN_STEPS}  # fmt: skip
+MISSING_INT = -1
+"""Stands for "not recorded" in an integer event column until the table makes it a nullable NA."""
 _STR_COLUMNS = {n.ACTION}
 
 
@@ -523,6 +529,9 @@ def _tables(raws: Sequence[_Raw]) -> dict[str, pd.DataFrame]:
         if name == "planner":
             for c in _PLANNER_INTS:
                 data[c] = pd.array(np.round(data[c]), dtype="Int64")
+        if name == "conflicts":  # NA where the recording did not say (files before new_cells)
+            data[n.N_CELLS] = pd.array(data[n.N_CELLS], dtype="Int64")
+            data[n.N_CELLS][data[n.N_CELLS] == MISSING_INT] = pd.NA
         for c in _STR_COLUMNS & set(cols):
             data[c] = pd.array(data[c], dtype="string")
         out[name] = pd.DataFrame(data, columns=cols)

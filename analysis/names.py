@@ -48,6 +48,10 @@ HIGHER = "higher"
 LOWER = "lower"
 TYPE = "type"
 TEMPLATE = "template"
+N_CELLS = "n_cells"
+"""A conflict's cells newly made AUVs for its target (NA in recordings made before it was stored)."""
+N_CELLS_TOTAL = "n_cells_total"
+"""All cells the conflict's rule names for its target, also those that already were AUVs."""
 TARGET = "target"
 
 # escapes table (mrdstar's escape layer; its action column is ACTION)

@@ -61,6 +61,8 @@ class ConflictEvent:
     cells: tuple[Cell, ...]
     """The cells the rule made AUVs for ``target`` (its own cell and off-map cells dropped), including
     cells that already were AUVs from an earlier rule this step."""
+    new_cells: int = 0
+    """How many of ``cells`` this conflict newly made AUVs (the rest already were)."""
 
 
 EscapeAction: TypeAlias = Literal["start", "replan", "done", "failed", "guard"]

@@ -88,8 +88,9 @@ class MRDStarLite(GridPlanner):
         """Set AUVs for ``me`` produced by ``other`` and log the conflict (if new, or ``always_log``)."""
         before = len(me.temp)
         added = me.add_temp(cells, how, other.index)
-        if always_log or len(me.temp) > before:
-            out.append(ConflictEvent(step, kind, higher, lower, me.index, how, added))
+        new = len(me.temp) - before
+        if always_log or new > 0:
+            out.append(ConflictEvent(step, kind, higher, lower, me.index, how, added, new))
 
     @staticmethod
     def _template_cells(template: AuvTemplate, other: RobotAgent, other_next: Cell) -> tuple[Cell, ...]:

@@ -337,7 +337,7 @@ class _RunRows:
     sensed_y: list[int] = field(default_factory=list)
     conf_steps: list[int] = field(default_factory=list)
     conf_n: list[int] = field(default_factory=list)
-    conf: list[tuple[str, str, str, str, str, int]] = field(default_factory=list)
+    conf: list[tuple[str, str, str, str, str, int, int]] = field(default_factory=list)
     esc_steps: list[int] = field(default_factory=list)
     esc_n: list[int] = field(default_factory=list)
     esc: list[tuple[str, str, str, str, str, int]] = field(default_factory=list)
@@ -645,9 +645,12 @@ class RerunRecorder:
         run.conf_n.append(len(record.conflicts))
         for ev in record.conflicts:
             hi, lo, tg = ids[ev.higher], ids[ev.lower], ids[ev.target]
-            run.conf.append((ev.kind, hi, lo, tg, ev.template, len(ev.cells)))
+            run.conf.append((ev.kind, hi, lo, tg, ev.template, len(ev.cells), ev.new_cells))
             if self._standard:
-                text = f"step {t}: {ev.kind} {hi} > {lo}: {ev.template} ({len(ev.cells)} cells) for {tg}"
+                n = len(ev.cells)
+                text = f"step {t}: {ev.kind} {hi} > {lo}: {ev.template} for {tg}, {n} cell{'s' * (n != 1)}"
+                if ev.new_cells != n:
+                    text += f" ({ev.new_cells} new)"
                 self._log(t, text, "WARN")
 
     def _buffer_escapes(self, t: int, record: StepRecord) -> None:
@@ -806,12 +809,13 @@ class RerunRecorder:
         if run.conf_steps:
             cols = Columns(run.conf_steps)
             counts = cols.offsets(run.conf_n)
-            kind, higher, lower, target, template, n_cells = zip(*run.conf, strict=True)
+            kind, higher, lower, target, template, n_cells, new_cells = zip(*run.conf, strict=True)
             conflicts = schema.CONFLICTS
             for key, vals in (("type", kind), ("higher", higher), ("lower", lower), ("target", target),
                               ("template", template)):  # fmt: skip
                 cols.add(conflicts, Comp(key), strs(vals), counts)
             cols.add(conflicts, Comp("n_cells"), ints(n_cells), counts)
+            cols.add(conflicts, Comp("new_cells"), ints(new_cells), counts)
             cols.send(rec)
         if run.esc_steps:
             cols = Columns(run.esc_steps)

@@ -52,3 +52,22 @@ def test_auv_templates_hand_computed() -> None:
     assert set(t.auvt2.cells((5, 5), (5, 5), 4)) == {(5, 5), (5, 6), (4, 6), (6, 6)}
     for tpl in (t.auvt1, t.auvt2, t.auvt3):
         assert all(len(o) <= 11 for o in tpl.offsets)
+
+
+def test_new_cells_counts_only_cells_that_were_not_auvs_yet() -> None:
+    """Independent count: a conflict's new cells are its cells minus those that earlier conflicts of the
+    same step already gave the same target (AUVs are cleared between steps)."""
+    from mrd.scenario import list_scenarios, load_scenario
+    from mrd.simulate import run
+
+    total = partial = 0
+    for name in list_scenarios("paper/cst3-*") + list_scenarios("paper/crowding-*"):
+        for s in run(load_scenario(name), "mrdstar").steps:
+            earlier: dict[int, set[tuple[int, int]]] = {}
+            for c in s.conflicts:
+                seen = earlier.setdefault(c.target, set())
+                assert c.new_cells == len(set(c.cells) - seen), (name, c)
+                seen |= set(c.cells)
+                total += 1
+                partial += c.new_cells < len(c.cells)
+    assert total and partial  # both kinds occur

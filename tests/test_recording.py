@@ -160,13 +160,13 @@ def test_auvs_at_every_step_with_their_templates(demo: tuple[Path, RunResult]) -
 def test_conflicts_match_the_planner(demo: tuple[Path, RunResult]) -> None:
     path, res = demo
     ids = res.start.robot_ids
-    want = [(c.step, c.kind, ids[c.higher], ids[c.lower], ids[c.target], c.template, len(c.cells))
-            for s in res.steps for c in s.conflicts]  # fmt: skip
+    want = [(c.step, c.kind, ids[c.higher], ids[c.lower], ids[c.target], c.template, len(c.cells),
+             c.new_cells) for s in res.steps for c in s.conflicts]  # fmt: skip
     got = []
     for r in rows(path, "/events/conflicts", "type"):
         for j in range(len(r["type"])):
             got.append((r["step"], r["type"][j], r["higher"][j], r["lower"][j], r["target"][j],
-                        r["template"][j], r["n_cells"][j]))  # fmt: skip
+                        r["template"][j], r["n_cells"][j], r["new_cells"][j]))  # fmt: skip
     assert got == want and want
     log = [t for r in rows(path, "/events/log", "TextLog:text") for t in r["TextLog:text"]]
     assert sum(" > " in t for t in log) == len(want)

@@ -32,7 +32,7 @@ class RunCollector:
         self.positions: list[tuple[Cell, ...]] = []
         """Cells of all robots at steps 0..T (filled as steps arrive)."""
         self.actions: list[tuple[str, ...]] = []
-        self.conflicts: list[tuple[int, int, int, int, str, str, int]] = []
+        self.conflicts: list[tuple[int, int, int, int, str, str, int, int]] = []
         self.escapes: list[tuple[int, str, int, str, str, int, int]] = []
 
     @property
@@ -53,7 +53,7 @@ class RunCollector:
             self.actions.append(tuple(rs.action for rs in ev.robots))
             for c in ev.conflicts:
                 self.conflicts.append(
-                    (ev.step, c.higher, c.lower, c.target, c.kind, c.template, len(c.cells))
+                    (ev.step, c.higher, c.lower, c.target, c.kind, c.template, c.new_cells, len(c.cells))
                 )
             for e in ev.escapes:
                 self.escapes.append((ev.step, e.action, e.trigger, e.cause, _chain(e.chain, self.start),
@@ -125,7 +125,8 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
             n.TARGET: np.asarray(cols[3], dtype=np.int64),
             n.TYPE: np.asarray(cols[4], dtype=object),
             n.TEMPLATE: np.asarray(cols[5], dtype=object),
-            "n_cells": np.asarray(cols[6], dtype=np.int64),
+            n.N_CELLS: np.asarray(cols[6], dtype=np.int64),
+            n.N_CELLS_TOTAL: np.asarray(cols[7], dtype=np.int64),
         }
     escapes: dict[str, Any] = {}
     if c.escapes:

@@ -1,0 +1,58 @@
+"""A bounded sample of the fuzz corpus in CI: every case ends in success or one clean ``error:`` line,
+within the time and memory bounds (``python -m tests.fuzz --cases 10000`` is the long run)."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tests.fuzz.harness import OK_KINDS, Case, classify, run_case
+from tests.fuzz.save import save_case
+from tests.fuzz.surfaces import SURFACES, case_for
+
+EXAMPLES = int(os.environ.get("MRD_FUZZ_EXAMPLES", "150"))
+SAVE = Path(os.environ.get("MRD_FUZZ_SAVE", ".fuzz-failures"))
+
+
+@settings(max_examples=EXAMPLES, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(seed=st.integers(min_value=0, max_value=2**31 - 1))
+def test_fuzz_case_ends_cleanly(seed: int, tmp_path_factory: pytest.TempPathFactory) -> None:
+    case = case_for(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = run_case(case, tmp_path_factory.mktemp("case"))
+    if out.kind not in OK_KINDS:
+        where = save_case(case, out, SAVE)
+        pytest.fail(f"{case.surface} {seed}: {out.kind}: {list(case.argv)}\n{out.detail}\nsaved: {where}")
+
+
+@pytest.mark.parametrize("surface", sorted(SURFACES))
+def test_every_surface_builds_cases(surface: str) -> None:
+    seeds = [s for s in range(60) if case_for(s).surface == surface]
+    assert seeds, surface
+
+
+def test_the_classifier_fails_what_it_must() -> None:
+    """The harness itself: a traceback, a bare exit 2 and a wordy error are not clean."""
+    assert classify(2, "error: x\n", None)[0] == "clean-error"
+    assert classify(0, "", None)[0] == "success"
+    assert classify(2, "oops\n", None)[0] == "bad-exit"
+    assert classify(2, "error: a\nerror: b\n", None)[0] == "bad-exit"
+    assert classify(3, "", None)[0] == "bad-exit"
+    assert classify(0, "Traceback (most recent call last):\n", None)[0] == "traceback"
+    assert classify(None, "", ValueError("x"))[0] == "traceback"
+
+
+def test_the_harness_catches_hangs_and_memory(tmp_path: Path) -> None:
+    fifo = tmp_path / "f"
+    os.mkfifo(fifo)
+    import mrd.cli.run  # noqa: F401  (the command is registered before the case)
+
+    out = run_case(Case("t", ("path", str(fifo), "--start", "0,0", "--goal", "0,0")), tmp_path, time_limit=5)
+    assert out.kind in OK_KINDS, out  # the FIFO is refused, not read (it used to hang)
