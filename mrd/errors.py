@@ -23,5 +23,10 @@ class ScenarioError(MrdError):
     """A scenario is well formed but makes no sense (start on an obstacle, duplicate goals, ...)."""
 
 
+class WriteError(MrdError):
+    """An output file could not be written whole (a full disk, a failed write): nothing was left under
+    its name."""
+
+
 class NoPathError(MrdError):
     """No path exists between start and goal on the current map."""

@@ -17,7 +17,6 @@ Why it is built this way:
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
 import os
@@ -36,6 +35,7 @@ import rerun as rr
 import rerun_bindings
 
 from mrd import __version__, schema, tempfiles
+from mrd.errors import WriteError
 from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
@@ -359,6 +359,63 @@ def _heading_after(rs: RobotStep) -> int:
 # ---------------------------------------------------------------------- the recorder
 
 
+RRD_FOOTER_MAGIC = b"RRF2FOOT"
+"""How an encoded ``.rrd`` ends (then a 4-byte format version): after its footer, the chunk manifest."""
+
+
+def _write_whole(path: Path, data: bytes) -> None:
+    """The encoded recording to ``path``, whole or not at all (``WriteError`` naming why).
+
+    The recording is encoded in memory (a ``BinaryStream``) and written here by Python: Rerun's own file
+    sink writes in a thread that only logs a failed write, leaves a truncated file and, once that thread
+    died, makes the next blocking flush hang forever (seen with a full disk and with a file-size limit).
+    """
+    if data[-12:-4] != RRD_FOOTER_MAGIC:  # the manifest is the last thing encoded
+        raise WriteError(f"{path.name}: Rerun returned an incomplete recording ({len(data)} bytes)")
+    try:
+        with tempfiles.atomic_file(path) as fh:
+            fh.write(data)
+    except OSError as exc:
+        raise WriteError(f"the recording could not be written whole ({exc.strerror or exc})") from None
+
+
+def _send_default_blueprint(rec: rr.RecordingStream, blueprint: rr.blueprint.Blueprint) -> None:
+    """``rec.send_blueprint(blueprint, make_active=False, make_default=True)``, without its leak.
+
+    In Rerun 0.41 every blueprint sent to a recording (``save(default_blueprint=)``, ``set_sinks``,
+    ``send_blueprint``) is first logged into a throw-away blueprint ``RecordingStream`` with a memory sink
+    (``rerun.blueprint.api.create_in_memory_blueprint``). That sink's storage holds a strong reference to
+    its own stream, so the stream, its 2 batcher threads and its buffers are never freed, not even by
+    ``flush_and_cleanup_orphaned_recordings``: 1.6 MiB per recording in a long-lived batch worker
+    (measured: 1,628 KiB/recording before, 7 KiB after; ``benchmarks/bench_memory.py``). The same steps
+    are done here while keeping the stream, and its ``disconnect()`` swaps the memory sink out, which
+    breaks the cycle; ``_close``'s cleanup then frees it. This needs four non-public names
+    (``rerun_bindings.new_blueprint`` and ``send_blueprint``, ``RecordingStream._from_native``,
+    ``Blueprint._log_to_stream``); without them (another SDK) the public call is used, and the leak test
+    (tests/test_recording_memory.py) says whether that SDK still leaks. Revisit at each Rerun upgrade.
+    """
+    new_blueprint = getattr(rerun_bindings, "new_blueprint", None)
+    send = getattr(rerun_bindings, "send_blueprint", None)
+    if new_blueprint is None or send is None or not hasattr(blueprint, "_log_to_stream"):
+        rec.send_blueprint(blueprint, make_active=False, make_default=True)
+        return
+    stream = rr.RecordingStream._from_native(
+        new_blueprint(
+            application_id=schema.APPLICATION_ID,
+            make_default=False,
+            make_thread_default=False,
+            default_enabled=True,
+        )
+    )
+    try:
+        stream.set_time("blueprint", sequence=0)
+        blueprint._log_to_stream(stream)
+        storage = stream.memory_recording().storage
+        send(storage, make_active=False, make_default=True, recording=rec.to_native())
+    finally:
+        stream.disconnect()
+
+
 class RerunRecorder:
     """Writes one run to ``path`` (a ``.rrd`` file) at the given detail level.
 
@@ -387,8 +444,8 @@ class RerunRecorder:
         self.path_cap = path_cap
         self.flush_every = flush_every
         self.recording_id = recording_id
-        self.tmp_path: Path | None = None
         self._rec: rr.RecordingStream | None = None
+        self._stream: rr.BinaryStream | None = None
         self._done = False
 
     # ------------------------------------------------------------------ protocol
@@ -417,16 +474,14 @@ class RerunRecorder:
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tempfiles.remove_stale(self.path.parent, self.path)  # left by a killed earlier recording of it
-        self.tmp_path = tempfiles.temp_for(self.path)
         rec = rr.RecordingStream(
             schema.APPLICATION_ID,
             recording_id=self.recording_id or default_recording_id(start.scenario, start.planner),
         )
         self._rec = rec
         rec.set_log_time_enabled(False)
-        rec.save(
-            str(self.tmp_path), default_blueprint=make_blueprint(width, height, self.detail, self._names)
-        )
+        self._stream = rec.binary_stream()
+        _send_default_blueprint(rec, make_blueprint(width, height, self.detail, self._names))
         rec.send_recording_name(f"{start.scenario} · {start.planner} · seed {start.seed}")
         rec.send_property(
             schema.PROPERTY_GROUP,
@@ -499,8 +554,8 @@ class RerunRecorder:
             self._flush()
 
     def end(self, end: RunEnd) -> None:
-        rec = self._rec
-        if rec is None or self.tmp_path is None:
+        rec, stream = self._rec, self._stream
+        if rec is None or stream is None:
             raise RuntimeError("end() before begin()")
         if end.steps != self._last_step + 1:
             raise ValueError(f"RunEnd says {end.steps} steps, {self._last_step + 1} were recorded")
@@ -519,17 +574,12 @@ class RerunRecorder:
                 no_path=strs([self._ids[i] for i in end.no_path]),
             ),
         )
-        self._close()
-        os.replace(self.tmp_path, self.path)
-        self.tmp_path = None
+        _write_whole(self.path, self._close())
         self._done = True
 
     def abort(self) -> None:
+        """Drop the run: nothing is written."""
         self._close()
-        if self.tmp_path is not None:
-            with contextlib.suppress(FileNotFoundError):
-                self.tmp_path.unlink()
-            self.tmp_path = None
         self._done = True
 
     # ------------------------------------------------------------------ static data
@@ -869,11 +919,16 @@ class RerunRecorder:
             cols.add(schema.LOG, LOG_LEVEL, strs(run.log_level))
             cols.send(rec)
 
-    def _close(self) -> None:
-        """Close the sink (writes the footer) and free the stream: streams leak unless cleaned up."""
-        rec, self._rec = self._rec, None
+    def _close(self) -> bytes:
+        """End the stream and free it (streams leak unless cleaned up); the encoded recording.
+
+        ``disconnect`` flushes everything and ends the encoded stream with its footer; the bytes are
+        read after it, so a recording is one whole RRD stream (two reads would give two streams)."""
+        rec, stream, self._rec, self._stream = self._rec, self._stream, None, None
         if rec is None:
-            return
+            return b""
         rec.disconnect()
-        del rec
+        data = (stream.read(flush=False) if stream is not None else None) or b""
+        del rec, stream
         rerun_bindings.flush_and_cleanup_orphaned_recordings()
+        return data

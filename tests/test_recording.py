@@ -6,7 +6,6 @@ and compares it with the events the planner yielded, kept aside while recording.
 
 from __future__ import annotations
 
-import glob
 import math
 import os
 import signal
@@ -521,11 +520,8 @@ def test_sigint_leaves_no_recording(tmp_path: Path) -> None:
         cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
-        deadline = time.monotonic() + 30
-        while not glob.glob(str(tmp_path / ".*.tmp")):  # the recorder has begun
-            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-            time.sleep(0.05)
-        time.sleep(0.3)
+        time.sleep(4.0)  # imports take ~1.5 s; the run then lasts 16 steps x 0.5 s
+        assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:

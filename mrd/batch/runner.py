@@ -43,7 +43,7 @@ from typing import Any
 
 from mrd import __version__, tempfiles
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError, load_plugins
-from mrd.errors import MrdError
+from mrd.errors import MrdError, WriteError
 from mrd.inputs import read_input_text
 from mrd.scenario import Scenario, read_toml
 from mrd.validate import VIOLATION_KINDS
@@ -487,6 +487,9 @@ def execute(task: RunTask) -> dict[str, Any]:
     except RunTimeout as exc:
         discard_recording(task)
         return failed_row(task, TIMEOUT, str(exc), None, collector.steps_done, time.perf_counter() - t0)
+    except WriteError:  # the output's fault (a full disk), not the run's: the whole batch stops
+        discard_recording(task)
+        raise
     except (Exception, SystemExit) as exc:  # SystemExit: a planner calling sys.exit must not stop the batch
         # the metrics run after record_run renamed the recording into place: a failed run keeps none
         discard_recording(task)
@@ -632,6 +635,8 @@ def run_local(
                     assert task is not None
                     try:
                         row = f.result()
+                    except WriteError:
+                        raise
                     except BrokenProcessPool:
                         code = s.exit_code()
                         s.kill()
@@ -710,8 +715,10 @@ def run_dask(
                     continue
                 pending.pop(f)
                 err = f.exception() if f.status == "error" else None
-                # execute() never raises, so an error is the cluster's: KilledWorker means the workers
-                # running this task died, distributed.scheduler.allowed-failures + 1 times
+                if isinstance(err, WriteError):
+                    raise err
+                # execute() raises only WriteError, so an error is the cluster's: KilledWorker means the
+                # workers running this task died, distributed.scheduler.allowed-failures + 1 times
                 killed = type(err).__name__ == "KilledWorker"
                 message = (
                     f"the worker process died during the run ({err})"
@@ -835,7 +842,10 @@ def run_batch(
     _remove_leftovers(out_dir)
     statuses = read_statuses(out_dir)
     todo = [t for t in plan.tasks if t.run_id not in statuses or (retry_failed and statuses[t.run_id] != OK)]
-    _write_manifest(out_dir, spec, plan)
+    try:
+        _write_manifest(out_dir, spec, plan)
+    except OSError as exc:
+        raise WriteError(f"{out_dir / 'batch.json'}: {exc.strerror or exc}") from None
     if on_start is not None:
         on_start(len(plan.tasks), len(todo))
 
@@ -843,14 +853,22 @@ def run_batch(
         if row["status"] != OK:  # also when the driver saw the worker die after the recording was renamed
             with contextlib.suppress(OSError):
                 (out_dir / RUNS_DIR / f"{row['run_id']}.rrd").unlink(missing_ok=True)
-        write_result(out_dir, row)
+        try:
+            write_result(out_dir, row)
+        except OSError as exc:
+            raise WriteError(f"{result_path(out_dir, row['run_id'])}: {exc.strerror or exc}") from None
         if on_row is not None:
             on_row(row)
 
-    if scheduler:
-        run_dask(todo, scheduler, emit, hard_grace)
-    else:
-        run_local(todo, workers or os.cpu_count() or 1, emit, hard_grace)
+    try:
+        if scheduler:
+            run_dask(todo, scheduler, emit, hard_grace)
+        else:
+            run_local(todo, workers or os.cpu_count() or 1, emit, hard_grace)
+    except WriteError as exc:
+        raise WriteError(
+            f"{exc}; the batch stopped (finished runs are kept: run the same command again to resume)"
+        ) from None
     results = load_results(out_dir)
     ids = {t.run_id for t in plan.tasks}
     if len(results):
