@@ -238,3 +238,28 @@ def test_a_plot_too_large_to_draw_is_refused(tmp_path: Path, capsys: pytest.Capt
     msg = _one_error(["plot", str(rrd), "--size", "10000x10000", "-o", str(tmp_path / "p.png")], capsys)
     assert "--size" in msg and "4000x4000" in msg
     assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "x" * 300],
+        ["record", "x" * 300, "-o", "y.rrd"],
+        ["record", "paper/demo", "-o", "x" * 300 + ".rrd"],
+        ["analyze", "x" * 300],
+        ["analyze", "paper", "--out", "x" * 300],
+        ["compare", "x" * 300, "y" * 300],
+        ["plot", "x" * 300],
+        ["view", "x" * 300],
+        ["batch", "x" * 300, "--out", "o", "--dry-run"],
+        ["batch", "paper", "--out", "x" * 300, "--dry-run"],
+        ["path", "x" * 300, "--start", "0,0", "--goal", "0,0"],
+    ],
+    ids=lambda a: "-".join(v[:12] for v in a[:2]),
+)
+def test_a_name_too_long_for_the_os_is_one_error_line(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    _one_error(argv, capsys)
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]

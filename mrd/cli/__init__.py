@@ -61,6 +61,12 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
+def _short(name: object, limit: int = 80) -> str:
+    """A file name for an error line: a 300-character name is cut in the middle."""
+    text = str(name)
+    return text if len(text) <= limit else f"{text[: limit // 2]}...{text[-limit // 2 :]}"
+
+
 def main(argv: list[str] | None = None) -> None:
     """The ``mrd`` entry point: runs the command and turns every user error into one ``error:`` line.
 
@@ -83,5 +89,14 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(130)
     except MrdError as exc:
         typer.echo(f"error: {_one_line(str(exc))}", err=True)
+        sys.exit(2)
+    except OSError as exc:  # a path the OS refuses (name too long, permissions...), not mapped nearer
+        where = f"{_short(exc.filename)}: " if exc.filename else ""
+        typer.echo(f"error: {where}{_one_line(exc.strerror or str(exc))}", err=True)
+        sys.exit(2)
+    except ValueError as exc:
+        if "null byte" not in str(exc):  # os functions refuse a NUL in a path with ValueError
+            raise
+        typer.echo("error: a file name contains a NUL byte", err=True)
         sys.exit(2)
     sys.exit(code if isinstance(code, int) else 0)

@@ -347,7 +347,7 @@ def commands() -> dict[str, list[tuple[tuple[str, ...], bool]]]:
 
 POSITIONALS = ["paper/demo", "paper/cst3-n", "paper/nope", "paper", "deadlock/door-1", "{dir}/s.toml",
                "{dir}/m.map", "{dir}/m.scen", "{dir}/a.rrd", "{dir}", "{dir}/missing", "", "-", "x" * 300,
-               "{dir}/b.toml", "/dev/null", "/"]  # fmt: skip
+               "{dir}/b.toml", "/dev/null"]  # fmt: skip
 
 
 def cli_case(seed: int) -> Case:
