@@ -6,6 +6,9 @@ from __future__ import annotations
 class MrdError(Exception):
     """Base class: anything the CLI reports as ``error: <message>`` with a non-zero exit."""
 
+    exit_code = 2
+    """The CLI's exit status for this error (``mrd.cli.main`` reads it): 2, a usage or input error."""
+
 
 class MapFormatError(MrdError):
     """A map, scenario or scen file is malformed; the message names the file and line."""
@@ -30,3 +33,6 @@ class WriteError(MrdError):
 
 class NoPathError(MrdError):
     """No path exists between start and goal on the current map."""
+
+    exit_code = 1
+    """A result, not a usage error: ``mrd path`` exits 1 when there is no path."""

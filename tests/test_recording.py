@@ -489,14 +489,20 @@ def test_cli_movingai_input(tmp_path: Path) -> None:
     assert len(rows(out, "/world/robots", "Points2D:positions")) == props["steps"][0] + 1
 
 
-def test_cli_errors_are_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_cli_errors_are_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mrd.cli import main
+
     monkeypatch.chdir(tmp_path)
     for args in (["record", "paper/no-such-scene"], ["record", "--detail", "everything"],
                  ["record", "--map", "x.map"], ["view", "missing.rrd"]):  # fmt: skip
-        result = cli(args)
-        assert result.exit_code == 2, (args, result.output)
-        lines = result.output.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("error: "), (args, result.output)
+        with pytest.raises(SystemExit) as exc:
+            main(args)
+        out, err = capsys.readouterr()
+        lines = err.strip().splitlines()
+        assert exc.value.code == 2 and not out, (args, out, err)
+        assert len(lines) == 1 and lines[0].startswith("error: "), (args, err)
     assert os.listdir(tmp_path) == []
 
 

@@ -18,6 +18,7 @@ app = typer.Typer(
     help="MR-D* Lite multi-robot path planning: plan, record every step to Rerun, analyse runs.",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -89,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(130)
     except MrdError as exc:
         typer.echo(f"error: {_one_line(str(exc))}", err=True)
-        sys.exit(2)
+        sys.exit(exc.exit_code)
     except OSError as exc:  # a path the OS refuses (name too long, permissions...), not mapped nearer
         where = f"{_short(exc.filename)}: " if exc.filename else ""
         typer.echo(f"error: {where}{_one_line(exc.strerror or str(exc))}", err=True)

@@ -158,7 +158,10 @@ def analyze_command(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", help="Write every table into this folder (Parquet; CSV with --format csv)."
+            "--out",
+            "-o",
+            metavar="DIR",
+            help="Write every table into this folder (Parquet; CSV with --format csv).",
         ),
     ] = None,
     fmt: Annotated[
@@ -170,23 +173,31 @@ def analyze_command(
         ),
     ] = Format.table,
     stall_k: Annotated[
-        int, typer.Option("--stall-k", min=1, help="Moves without progress that make a stall.")
+        int, typer.Option("--stall-k", min=1, metavar="K", help="Moves without progress that make a stall.")
     ] = _names.DEFAULT_K,
     stall_distance: Annotated[
         str,
         typer.Option(
-            "--stall-distance", help="Distance to the goal for stalls: octile, chebyshev, geodesic."
+            "--stall-distance",
+            metavar="KIND",
+            help="Distance to the goal for stalls: octile, chebyshev, geodesic.",
         ),
     ] = "octile",
     max_period: Annotated[
-        int, typer.Option("--max-period", min=2, help="Longest livelock cycle looked for.")
+        int, typer.Option("--max-period", min=2, metavar="P", help="Longest livelock cycle looked for.")
     ] = _names.DEFAULT_MAX_PERIOD,
     min_visits: Annotated[
         int,
-        typer.Option("--min-visits", min=2, help="Separate visits of one cell that make a revisit deadlock."),
+        typer.Option(
+            "--min-visits",
+            min=2,
+            metavar="V",
+            help="Separate visits of one cell that make a revisit deadlock.",
+        ),
     ] = _names.DEFAULT_MIN_VISITS,
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", min=1, help="Worker processes (default: auto).")
+        int | None,
+        typer.Option("--workers", "-j", min=1, metavar="N", help="Worker processes (default: auto)."),
     ] = None,
 ) -> None:
     """Metrics of recorded runs: success, makespan, lengths, deviations, collisions, deadlocks."""
@@ -224,6 +235,7 @@ def compare_command(
         str | None,
         typer.Option(
             "--planners",
+            metavar="A,B",
             help="A,B: compare these two planners' runs found in DIR_A (e.g. a `mrd batch` runs/ folder).",
         ),
     ] = None,
@@ -231,7 +243,8 @@ def compare_command(
         Format, typer.Option("--format", help="table, csv, json, or parquet (needs --out).")
     ] = Format.table,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Write the comparison tables into this folder.")
+        Path | None,
+        typer.Option("--out", "-o", metavar="DIR", help="Write the comparison tables into this folder."),
     ] = None,
 ) -> None:
     """Two planners side by side (the paper's Tables 3 and 4), plus collisions and deadlocks."""
@@ -294,12 +307,16 @@ def compare_command(
 def plot_command(
     path: Annotated[Path, typer.Argument(metavar="RUN.rrd|DIR", help="One recording, or a folder of them.")],
     output: Annotated[
-        Path, typer.Option("--out", "-o", "--output", help="Image file to write (.png, .svg, .pdf).")
+        Path,
+        typer.Option(
+            "--out", "-o", "--output", metavar="FILE", help="Image file to write (.png, .svg, .pdf)."
+        ),
     ],
     metric: Annotated[
         str | None,
         typer.Option(
             "--metric",
+            metavar="METRIC",
             help="Plot this metric across runs against the number of robots (default for a "
             "folder: success_rate).",
         ),
@@ -308,6 +325,7 @@ def plot_command(
         str | None,
         typer.Option(
             "--size",
+            metavar="WxH",
             help="Image size in pixels, WIDTHxHEIGHT, at most 4000x4000 (default 800x800 for a run, 900x600"
             " for a metric).",
         ),
@@ -316,6 +334,7 @@ def plot_command(
         int,
         typer.Option(
             "--dpi",
+            metavar="DPI",
             min=20,
             max=600,
             help="Dots per inch: --size is in pixels, so this sets text and line size.",

@@ -28,14 +28,24 @@ SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://[^\s/]+(:\d+)?/?"
 def batch_command(
     spec: Annotated[str, typer.Argument(help="A batch spec .toml file, or a built-in batch name (paper).")],
     out: Annotated[
-        Path, typer.Option("--out", "-o", help="Output folder: runs/<id>.rrd and results/<id>.parquet.")
+        Path,
+        typer.Option(
+            "--out", "-o", metavar="DIR", help="Output folder: runs/<id>.rrd and results/<id>.parquet."
+        ),
     ],
     workers: Annotated[
-        int | None, typer.Option("--workers", "-j", help="Worker processes (default: number of CPUs).")
+        int | None,
+        typer.Option(
+            "--workers", "-j", min=1, metavar="N", help="Worker processes (default: number of CPUs)."
+        ),
     ] = None,
     scheduler: Annotated[
         str | None,
-        typer.Option("--scheduler", help="Run on a Dask cluster: tcp://HOST:PORT (needs mrd\\[cluster])."),
+        typer.Option(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="Run on a Dask cluster: tcp://HOST:PORT (needs mrd\\[cluster]).",
+        ),
     ] = None,
     retry_failed: Annotated[
         bool, typer.Option("--retry-failed", help="Run again the runs whose last result is not ok.")

@@ -3,15 +3,60 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from enum import StrEnum
 from pathlib import Path
+from typing import Annotated
+
+import typer
 
 from mrd.errors import MrdError
 from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, list_scenarios, load_scenario
 
-COST_HELP = "unit or octile; overrides the scenario's (MovingAI default: unit)."
-CC_HELP = "Allow cutting corners; overrides the scenario's (MovingAI default: no)."
-SENSE_HELP = "Sensing window radius (3 = the paper's 7x7); overrides the scenario's (MovingAI default: 3)."
-STEPS_HELP = "Step limit; overrides the scenario's (MovingAI default: 500)."
+
+class Cost(StrEnum):
+    """Diagonal move cost: 1 (``unit``, MovingAI's MAPF rule) or sqrt(2) (``octile``)."""
+
+    unit = "unit"
+    octile = "octile"
+
+
+class Detail(StrEnum):
+    """What a recording keeps (docs/recording-schema.md)."""
+
+    summary = "summary"
+    standard = "standard"
+    full = "full"
+
+
+# ---- options shared by run and record (declared once) -----------------------------------------------
+PlannerOption = Annotated[
+    str,
+    typer.Option("--planner", metavar="NAME", help="mrdstar, mrdstar-paper, mrdstar-no-escape, naive, "
+                 "pymapf-pibt, pymapf-pp or pymapf-lacam (docs/planners.md)."),
+]  # fmt: skip
+MapOption = Annotated[Path | None, typer.Option("--map", metavar="FILE.map", help="MovingAI .map file.")]
+ScenOption = Annotated[Path | None, typer.Option("--scen", metavar="FILE.scen", help="MovingAI .scen file.")]
+AgentsOption = Annotated[
+    int | None, typer.Option("--agents", min=1, metavar="N", help="Robots from the first N rows of --scen.")
+]
+CostOption = Annotated[
+    Cost | None, typer.Option("--cost", help="Overrides the scenario's (MovingAI default: unit).")
+]
+CornerOption = Annotated[
+    bool | None,
+    typer.Option("--corner-cutting/--no-corner-cutting",
+                 help="Allow cutting corners; overrides the scenario's (MovingAI default: no)."),
+]  # fmt: skip
+SensingOption = Annotated[
+    int | None,
+    typer.Option("--sensing-radius", min=0, metavar="R",
+                 help="Sensing window radius (3 = the paper's 7x7); overrides the scenario's (default 3)."),
+]  # fmt: skip
+StepsOption = Annotated[
+    int | None,
+    typer.Option("--max-steps", min=1, metavar="N",
+                 help="Step limit; overrides the scenario's (MovingAI default: 500)."),
+]  # fmt: skip
 
 
 def is_pattern(name: str) -> bool:

@@ -20,6 +20,7 @@ import math
 import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -28,11 +29,12 @@ import numpy.typing as npt
 import typer
 
 from mrd.ascii_map import parse_ascii
-from mrd.cli import app, fail
+from mrd.cli import app
+from mrd.cli.common import Cost
 from mrd.dstar_lite import DStarLite
 from mrd.errors import MrdError, NoPathError
 from mrd.grid import Cell, Grid
-from mrd.moves import CostModel, MoveModel
+from mrd.moves import MoveModel
 from mrd.movingai import ScenRow, parse_map, read_scen, read_text
 
 PROGRESS_MIN_ROWS = 20
@@ -57,35 +59,22 @@ def load_grid(path: Path) -> Grid:
     return grid
 
 
-def parse_cell(text: str, option: str) -> Cell:
-    """``"X,Y"`` -> ``(x, y)``; bounds are checked later against the map."""
+@dataclass(frozen=True)
+class CellOption:
+    """An ``X,Y`` option value (column, row). Not a tuple: typer would read a tuple as two arguments."""
+
+    cell: Cell
+
+
+def cell_option(text: str) -> CellOption:
+    """Parse ``X,Y``; bounds are checked later against the map."""
     parts = text.split(",")
     try:
         if len(parts) != 2:
             raise ValueError
-        return (int(parts[0].strip()), int(parts[1].strip()))
+        return CellOption((int(parts[0].strip()), int(parts[1].strip())))
     except ValueError:
-        raise MrdError(f"{option} must be X,Y (two integers, column then row), got {text!r}") from None
-
-
-def _cost(text: str) -> CostModel:
-    if text == "unit":
-        return "unit"
-    if text == "octile":
-        return "octile"
-    raise MrdError(f"--cost must be 'unit' or 'octile', got {text!r}")
-
-
-def _rows(text: str | None) -> int | None:
-    if text is None:
-        return None
-    try:
-        n = int(text)
-    except ValueError:
-        raise MrdError(f"--rows must be a positive integer, got {text!r}") from None
-    if n < 1:
-        raise MrdError(f"--rows must be a positive integer, got {n}")
-    return n
+        raise typer.BadParameter(f"must be X,Y (two integers, column then row), got {text!r}") from None
 
 
 def _fmt_len(length: float | None) -> str:
@@ -116,18 +105,23 @@ def _model_words(model: MoveModel) -> str:
 def path_command(
     map_file: Annotated[Path, typer.Argument(metavar="MAP", help="MovingAI .map file (or inline-map text).")],
     start: Annotated[
-        str | None, typer.Option("--start", metavar="X,Y", help="Start cell: column,row.")
+        CellOption | None,
+        typer.Option("--start", metavar="X,Y", parser=cell_option, help="Start cell: column,row."),
     ] = None,
-    goal: Annotated[str | None, typer.Option("--goal", metavar="X,Y", help="Goal cell (column,row).")] = None,
+    goal: Annotated[
+        CellOption | None,
+        typer.Option("--goal", metavar="X,Y", parser=cell_option, help="Goal cell (column,row)."),
+    ] = None,
     scen: Annotated[
-        Path | None, typer.Option("--scen", metavar="SCEN", help="Solve the rows of a MovingAI .scen file.")
+        Path | None,
+        typer.Option("--scen", metavar="FILE.scen", help="Solve the rows of a MovingAI .scen file."),
     ] = None,
     rows: Annotated[
-        str | None, typer.Option("--rows", metavar="N", help="With --scen: only the first N rows.")
+        int | None, typer.Option("--rows", min=1, metavar="N", help="With --scen: only the first N rows.")
     ] = None,
-    cost: Annotated[
-        str, typer.Option("--cost", metavar="unit|octile", help="Diagonal cost 1 (unit) or sqrt(2) (octile).")
-    ] = "unit",
+    cost: Annotated[Cost, typer.Option("--cost", help="Diagonal cost 1 (unit) or sqrt(2) (octile).")] = (
+        Cost.unit
+    ),
     corner_cutting: Annotated[
         bool,
         typer.Option(
@@ -143,33 +137,26 @@ def path_command(
 
     A .scen file's optimal lengths assume --cost octile --no-corner-cutting.
     """
-    try:
-        model = MoveModel(cost=_cost(cost), corner_cutting=corner_cutting)
-        n_rows = _rows(rows)
-        if scen is not None:
-            if start is not None or goal is not None:
-                raise MrdError("give either --scen or --start/--goal, not both")
-            grid = load_grid(map_file)
-            _solve_scen(grid, scen, n_rows, model, json_out)
-            return
-        if n_rows is not None:
-            raise MrdError("--rows only makes sense with --scen")
-        if start is None or goal is None:
-            missing = (
-                "--start and --goal"
-                if start is None and goal is None
-                else "--goal"
-                if goal is None
-                else "--start"
-            )
-            raise MrdError(f"missing {missing} (or give --scen SCEN)")
-        start_cell, goal_cell = parse_cell(start, "--start"), parse_cell(goal, "--goal")
+    model = MoveModel(cost=cost.value, corner_cutting=corner_cutting)
+    if scen is not None:
+        if start is not None or goal is not None:
+            raise MrdError("give either --scen or --start/--goal, not both")
         grid = load_grid(map_file)
-        _solve_one(grid, start_cell, goal_cell, model, json_out)
-    except NoPathError as exc:
-        raise fail(str(exc), 1) from None
-    except MrdError as exc:
-        raise fail(str(exc)) from None
+        _solve_scen(grid, scen, rows, model, json_out)
+        return
+    if rows is not None:
+        raise MrdError("--rows only makes sense with --scen")
+    if start is None or goal is None:
+        missing = (
+            "--start and --goal"
+            if start is None and goal is None
+            else "--goal"
+            if goal is None
+            else "--start"
+        )
+        raise MrdError(f"missing {missing} (or give --scen SCEN)")
+    grid = load_grid(map_file)
+    _solve_one(grid, start.cell, goal.cell, model, json_out)
 
 
 def _solve_one(grid: Grid, start: Cell, goal: Cell, model: MoveModel, json_out: bool) -> None:

@@ -24,10 +24,15 @@ import typer
 
 from mrd.cli import app, fail
 from mrd.cli.common import (
-    CC_HELP,
-    COST_HELP,
-    SENSE_HELP,
-    STEPS_HELP,
+    AgentsOption,
+    CornerOption,
+    CostOption,
+    Detail,
+    MapOption,
+    PlannerOption,
+    ScenOption,
+    SensingOption,
+    StepsOption,
     check_planner,
     is_pattern,
     movingai_from_options,
@@ -39,7 +44,6 @@ from mrd.errors import MrdError
 from mrd.events import RunEnd, StepRecord
 from mrd.recorders.base import Event
 from mrd.scenario import Scenario
-from mrd.simulate import PLANNERS
 
 DEFAULT_SCENARIO = "paper/demo"
 DEFAULT_FOLDER = "mrd-recordings"
@@ -90,32 +94,29 @@ def record_command(
             "--out",
             "-o",
             "--output",
+            metavar="FILE.rrd|DIR",
             help="A .rrd file (one scenario) or a folder (default: ./mrd-<scenario>.rrd for one scenario, "
             f"./{DEFAULT_FOLDER}/ for several).",
         ),
     ] = None,
-    planner: Annotated[str, typer.Option(help=f"One of: {', '.join(PLANNERS)}.")] = "mrdstar",
-    detail: Annotated[
-        str, typer.Option(help="summary, standard or full (docs/recording-schema.md).")
-    ] = "standard",
-    map_path: Annotated[Path | None, typer.Option("--map", help="MovingAI .map file.")] = None,
-    scen_path: Annotated[Path | None, typer.Option("--scen", help="MovingAI .scen file.")] = None,
-    agents: Annotated[int | None, typer.Option(help="Robots from the first N rows of --scen.")] = None,
-    cost: Annotated[str | None, typer.Option(help=COST_HELP)] = None,
-    corner_cutting: Annotated[bool | None, typer.Option(help=CC_HELP)] = None,
-    sensing_radius: Annotated[int | None, typer.Option(help=SENSE_HELP)] = None,
-    max_steps: Annotated[int | None, typer.Option(help=STEPS_HELP)] = None,
+    planner: PlannerOption = "mrdstar",
+    detail: Annotated[Detail, typer.Option("--detail", help="What to keep (docs/recording-schema.md).")] = (
+        Detail.standard
+    ),
+    map_path: MapOption = None,
+    scen_path: ScenOption = None,
+    agents: AgentsOption = None,
+    cost: CostOption = None,
+    corner_cutting: CornerOption = None,
+    sensing_radius: SensingOption = None,
+    max_steps: StepsOption = None,
 ) -> None:
     """Run scenarios and record every step into Rerun .rrd files (open them with `mrd view FILE`)."""
-    from mrd.recorders.rerun_recorder import DETAILS
-
     names = list(scenarios or [])
     written: list[Path] = []
     current: Scenario | None = None
     folder_mode = False
     try:
-        if detail not in DETAILS:
-            raise MrdError(f"--detail must be one of {', '.join(DETAILS)}, not {detail!r}")
         check_planner(planner)
         sc = movingai_from_options(
             map_path, scen_path, agents, cost, corner_cutting, sensing_radius, max_steps

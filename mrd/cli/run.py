@@ -5,17 +5,20 @@ from __future__ import annotations
 import json
 import math
 from itertools import pairwise
-from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from mrd.cli import app
 from mrd.cli.common import (
-    CC_HELP,
-    COST_HELP,
-    SENSE_HELP,
-    STEPS_HELP,
+    AgentsOption,
+    CornerOption,
+    CostOption,
+    MapOption,
+    PlannerOption,
+    ScenOption,
+    SensingOption,
+    StepsOption,
     check_planner,
     movingai_from_options,
     outcome_line,
@@ -25,7 +28,7 @@ from mrd.cli.common import (
 from mrd.errors import MrdError
 from mrd.events import ESCAPE_ACTIONS
 from mrd.scenario import list_scenarios, load_scenario
-from mrd.simulate import PLANNERS, RunResult, run
+from mrd.simulate import RunResult, run
 from mrd.validate import validate
 
 
@@ -74,14 +77,14 @@ def run_command(
     scenario: Annotated[
         str | None, typer.Argument(help="A scenario .toml file or a built-in name (see `mrd scenarios`).")
     ] = None,
-    planner: Annotated[str, typer.Option(help=f"One of: {', '.join(PLANNERS)}.")] = "mrdstar",
-    map_path: Annotated[Path | None, typer.Option("--map", help="MovingAI .map file.")] = None,
-    scen_path: Annotated[Path | None, typer.Option("--scen", help="MovingAI .scen file.")] = None,
-    agents: Annotated[int | None, typer.Option(help="Robots from the first N rows of --scen.")] = None,
-    cost: Annotated[str | None, typer.Option(help=COST_HELP)] = None,
-    corner_cutting: Annotated[bool | None, typer.Option(help=CC_HELP)] = None,
-    sensing_radius: Annotated[int | None, typer.Option(help=SENSE_HELP)] = None,
-    max_steps: Annotated[int | None, typer.Option(help=STEPS_HELP)] = None,
+    planner: PlannerOption = "mrdstar",
+    map_path: MapOption = None,
+    scen_path: ScenOption = None,
+    agents: AgentsOption = None,
+    cost: CostOption = None,
+    corner_cutting: CornerOption = None,
+    sensing_radius: SensingOption = None,
+    max_steps: StepsOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Run a scenario with a planner; report trajectories and the validator's findings."""
