@@ -263,3 +263,9 @@ def test_a_name_too_long_for_the_os_is_one_error_line(
     monkeypatch.chdir(tmp_path)
     _one_error(argv, capsys)
     assert not [p for p in tmp_path.rglob("*") if p.is_file()]
+
+
+def test_an_infinite_batch_time_limit_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = tmp_path / "b.toml"
+    spec.write_text('scenarios = ["paper/demo"]\nplanners = ["mrdstar"]\ntime_limit = inf\n')
+    assert "time_limit" in _one_error(["batch", str(spec), "--out", str(tmp_path / "o"), "--dry-run"], capsys)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import glob
 import importlib
 import importlib.util
+import math
 import os
 import sys
 import tomllib
@@ -47,7 +48,7 @@ _TOP_KEYS: dict[str, str] = {
     "corner_cutting": "true or false",
     "sensing_radius": "an integer >= 1",
     "max_steps": "an integer >= 1",
-    "time_limit": "a number of seconds > 0",
+    "time_limit": "a finite number of seconds > 0",
     "detail": " or ".join(repr(d) for d in DETAILS),
     "plugins": "a list of strings",
 }
@@ -251,7 +252,11 @@ def parse_spec(data: dict[str, Any], path: Path) -> BatchSpec:
             raise bad(key, v)
         ints[key] = v
     time_limit = data.get("time_limit", DEFAULT_TIME_LIMIT)
-    if isinstance(time_limit, bool) or not isinstance(time_limit, int | float) or not time_limit > 0:
+    if (
+        isinstance(time_limit, bool)
+        or not isinstance(time_limit, int | float)
+        or not 0 < time_limit < math.inf
+    ):
         raise bad("time_limit", time_limit)
     detail = data.get("detail", DEFAULT_DETAIL)
     if detail not in DETAILS:

@@ -15,7 +15,7 @@ from tests.fuzz.harness import OK_KINDS, Case, classify, run_case
 from tests.fuzz.save import save_case
 from tests.fuzz.surfaces import SURFACES, case_for
 
-EXAMPLES = int(os.environ.get("MRD_FUZZ_EXAMPLES", "150"))
+EXAMPLES = int(os.environ.get("MRD_FUZZ_EXAMPLES", "300"))
 SAVE = Path(os.environ.get("MRD_FUZZ_SAVE", ".fuzz-failures"))
 
 
