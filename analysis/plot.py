@@ -263,12 +263,12 @@ def metric_figure(
     else:
         ax.set_xlabel("planner / robots")
     ax.grid(alpha=0.3)
-    band = (
+    band_note = (
         " (band: Wilson 95%)"
         if metric == n.SUCCESS_RATE
         else (" (band: IQR)" if metric in RUN_METRICS else "")
     )
-    ax.set_title(f"{metric} vs number of robots ({len(run_table)} runs){band}", fontsize=11)
+    ax.set_title(f"{metric} vs number of robots ({len(run_table)} runs){band_note}", fontsize=11)
     if metric in RUN_METRICS:
         ax.legend(fontsize=8)
     return fig

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from mrd.recorders.base import Event, NullRecorder, Recorder, record_run
+from mrd.recorders.base import NullRecorder, Recorder, record_run
+
+from mrd.events import Event
 
 if TYPE_CHECKING:
     from mrd.recorders.rerun_recorder import RerunRecorder

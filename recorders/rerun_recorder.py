@@ -480,7 +480,7 @@ class RerunRecorder:
         )
         self._rec = rec
         rec.set_log_time_enabled(False)
-        self._stream = rec.binary_stream()
+        self._stream = rr.binary_stream(recording=rec)
         _send_default_blueprint(rec, make_blueprint(width, height, self.detail, self._names))
         rec.send_recording_name(f"{start.scenario} · {start.planner} · seed {start.seed}")
         rec.send_property(
@@ -870,11 +870,11 @@ class RerunRecorder:
         if run.esc_steps:
             cols = Columns(run.esc_steps)
             counts = cols.offsets(run.esc_n)
-            action, trigger, cause, waits, group, plan_steps = zip(*run.esc, strict=True)
-            for key, vals in (("action", action), ("trigger", trigger), ("cause", cause), ("chain", waits),
-                              ("group", group)):  # fmt: skip
+            e_action, e_trigger, e_cause, e_waits, e_group, e_plan = zip(*run.esc, strict=True)
+            for key, vals in (("action", e_action), ("trigger", e_trigger), ("cause", e_cause),
+                              ("chain", e_waits), ("group", e_group)):  # fmt: skip
                 cols.add(schema.ESCAPES, Comp(key), strs(vals), counts)
-            cols.add(schema.ESCAPES, Comp("plan_steps"), ints(plan_steps), counts)
+            cols.add(schema.ESCAPES, Comp("plan_steps"), ints(e_plan), counts)
             cols.send(rec)
         if standard:
             self._flush_sparse(rec)

@@ -41,8 +41,7 @@ from mrd.cli.common import (
     with_overrides,
 )
 from mrd.errors import MrdError
-from mrd.events import RunEnd, StepRecord
-from mrd.recorders.base import Event
+from mrd.events import Event, RunEnd, StepRecord
 from mrd.scenario import Scenario
 
 DEFAULT_SCENARIO = "paper/demo"
