@@ -30,7 +30,6 @@ from mrd import palette, tempfiles
 
 DEFAULT_SIZE = (800, 800)
 DEFAULT_DPI = 100
-ROBOT_COLOURS = palette.ROBOT_COLOURS
 RUN_METRICS = (
     n.SUCCESS_RATE,
     n.MAKESPAN,
@@ -46,10 +45,6 @@ RUN_METRICS = (
 ROBOT_METRICS = (n.LENGTH, n.DEVIATION, n.DEVIATION_VS_SOLO, n.WAITS, n.MOVES, n.REPLANS)
 METRIC_CHOICES = RUN_METRICS + ROBOT_METRICS
 START, GOAL, OVERLAP = "#2ca02c", "#d62728", (1.0, 0.92, 0.2)
-
-
-def robot_colour(i: int) -> str:
-    return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
 
 
 def _figure(size: tuple[int, int], dpi: int) -> Figure:
@@ -134,7 +129,7 @@ def trajectory_figure(
 
     lw = max(1.0, min(3.0, 300.0 / max(w, h)))
     for i, t in enumerate(trajs):
-        c = robot_colour(i)
+        c = palette.robot_hex(i)
         ax.plot(
             t[:, 0] + 0.5, t[:, 1] + 0.5, "-", color=c, lw=lw, zorder=3, label=ids[i], solid_capstyle="round"
         )
@@ -213,7 +208,7 @@ def metric_figure(
             grouped = t[t[n.PLANNER] == planner].groupby(n.ROBOTS)[value]
             g = grouped.mean().sort_index()
             counts = grouped.count().reindex(g.index)
-            xs, colour = g.index.to_numpy(), robot_colour(j)
+            xs, colour = g.index.to_numpy(), palette.robot_hex(j)
             ax.plot(xs, g.to_numpy(dtype=float), "o-", color=colour, label=planner)
             if metric == n.SUCCESS_RATE:  # Wilson 95% interval of each rate
                 sums = grouped.sum().reindex(g.index)
@@ -249,12 +244,14 @@ def metric_figure(
         positions = np.arange(1, len(groups) + 1)
         bp = ax.boxplot(data, positions=positions, widths=0.6, patch_artist=True)
         for patch, (p, _) in zip(bp["boxes"], groups, strict=True):
-            patch.set_facecolor(robot_colour(planners.index(str(p))))
+            patch.set_facecolor(palette.robot_hex(planners.index(str(p))))
             patch.set_alpha(0.6)
         ax.set_xticks(positions, [f"{p}\n{k}" for p, k in groups], fontsize=8)
         ax.set_ylabel(metric)
         ax.legend(
-            handles=[Patch(facecolor=robot_colour(j), alpha=0.6, label=p) for j, p in enumerate(planners)],
+            handles=[
+                Patch(facecolor=palette.robot_hex(j), alpha=0.6, label=p) for j, p in enumerate(planners)
+            ],
             fontsize=8,
         )
     if metric in RUN_METRICS:

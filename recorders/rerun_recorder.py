@@ -39,7 +39,7 @@ from mrd.errors import WriteError
 from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
-from mrd.palette import ROBOT_COLOURS, robot_rgb
+from mrd.palette import robot_rgb
 from mrd.planner_base import PATH_CAP
 
 from .blueprint import make_blueprint
@@ -65,14 +65,8 @@ MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (1, "obstacle", (40, 40, 40)),
     (2, "hidden obstacle", (170, 150, 215)),
 )
-PALETTE: tuple[tuple[int, int, int], ...] = tuple(robot_rgb(i) for i in range(len(ROBOT_COLOURS)))
-"""The same colours as ``mrd plot`` (``mrd.palette``)."""
 SENSED_COLOR = (0, 0, 0)
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]")
-
-
-def robot_color(i: int) -> tuple[int, int, int]:
-    return PALETTE[i % len(PALETTE)]
 
 
 def entity_names(robot_ids: Sequence[str]) -> list[str]:
@@ -461,8 +455,8 @@ class RerunRecorder:
         height, width = (int(v) for v in start.truth.shape)
         self._fields = self.detail == "full" and width * height <= FIELD_CELL_LIMIT
         self._order = list(range(n))
-        self._rgba = [rgba(robot_color(i)) for i in range(n)]
-        self._auv_rgba = [rgba((*robot_color(i), 220)) for i in range(n)]
+        self._rgba = [rgba(robot_rgb(i)) for i in range(n)]
+        self._auv_rgba = [rgba((*robot_rgb(i), 220)) for i in range(n)]
         self._last_step = -1
         self._last_headings: list[int] = [0] * n
         self._sensed: set[Cell] = set()
@@ -591,7 +585,7 @@ class RerunRecorder:
         rec.log(
             schema.WORLD,
             rr.AnnotationContext(
-                [rr.AnnotationInfo(id=i, label=self._ids[i], color=robot_color(i)) for i in range(n)]
+                [rr.AnnotationInfo(id=i, label=self._ids[i], color=robot_rgb(i)) for i in range(n)]
             ),
             static=True,
         )
