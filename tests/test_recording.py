@@ -520,8 +520,9 @@ def test_view_without_display_suggests_web_viewer(tmp_path: Path, monkeypatch: p
 
 def test_sigint_leaves_no_recording(tmp_path: Path) -> None:
     """Ctrl-C during `mrd record`: exit 130, the message, no .rrd under the final name, no temp file."""
-    env = {**os.environ, "MRD_TEST_STEP_DELAY": "0.5"}  # documented hook in mrd/cli/record.py
-    cmd = [sys.executable, "-c", "from mrd.cli import main; main()", "record", "paper/demo"]
+    repo = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([repo, os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, "-m", "tests.slow_cli", "record", "paper/demo"]  # 0.5 s per step
     proc = subprocess.Popen(
         cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )

@@ -1,10 +1,7 @@
 """``mrd record`` and ``mrd view``: run scenarios into Rerun ``.rrd`` files, and open them.
 
-A recording is written under a temporary name and renamed when complete (``mrd.recorders``), so whatever
-stops a run (an error, Ctrl-C) leaves no file under the final name.
-
-Test hook: ``MRD_TEST_STEP_DELAY=<seconds>`` sleeps that long after every planner step, so that tests can
-interrupt a run reliably while it is being recorded. It changes nothing else.
+A recording is written whole when its run ends (``mrd.recorders``), so whatever stops a run (an error,
+Ctrl-C, a full disk) leaves no file under the final name.
 """
 
 from __future__ import annotations
@@ -15,7 +12,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
@@ -41,7 +37,7 @@ from mrd.cli.common import (
     with_overrides,
 )
 from mrd.errors import MrdError
-from mrd.events import Event, RunEnd, StepRecord
+from mrd.events import Event, RunEnd
 from mrd.scenario import Scenario
 
 DEFAULT_SCENARIO = "paper/demo"
@@ -53,13 +49,6 @@ def output_name(scenario_name: str) -> str:
     return f"mrd-{scenario_name.replace('/', '-').replace(os.sep, '-')}.rrd"
 
 
-def _delayed(events: Iterator[Event], delay: float) -> Iterator[Event]:
-    for ev in events:
-        yield ev
-        if isinstance(ev, StepRecord):
-            time.sleep(delay)
-
-
 def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> RunEnd:
     from mrd.recorders import RerunRecorder, record_run
     from mrd.recorders.rerun_recorder import FIELD_CELL_LIMIT, records_plans
@@ -67,14 +56,7 @@ def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> RunEnd:
 
     capture = detail == "full" and sc.width * sc.height <= FIELD_CELL_LIMIT
     events: Iterator[Event] = iter_run(sc, planner, capture_fields=capture, plans=records_plans(detail))
-    delay = float(os.environ.get("MRD_TEST_STEP_DELAY", "0") or 0)
-    if delay > 0:
-        events = _delayed(events, delay)
-    try:
-        end: RunEnd = record_run(events, RerunRecorder(out, detail=detail))
-    except RuntimeError as exc:  # Rerun's file sink reports I/O failures as RuntimeError
-        raise MrdError(f"cannot write {out}: {exc}") from None
-    return end
+    return record_run(events, RerunRecorder(out, detail=detail))
 
 
 @app.command("record")
