@@ -13,7 +13,7 @@ from __future__ import annotations
 import difflib
 import fnmatch
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -86,6 +86,25 @@ class Scenario:
         states[self.truth == TRUTH_KNOWN] = OBSTACLE
         states[self.truth == TRUTH_HIDDEN] = UNKNOWN
         return Grid(states)
+
+
+def setting_overrides(
+    cost: str | None = None,
+    corner_cutting: bool | None = None,
+    sensing_radius: int | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """The run settings actually given (None keeps the scenario's own), as ``Scenario`` keywords.
+
+    One definition for ``mrd run``/``mrd record`` options and batch specs alike."""
+    given = {"cost": cost, "corner_cutting": corner_cutting, "sensing_radius": sensing_radius,
+             "max_steps": max_steps}  # fmt: skip
+    return {k: v for k, v in given.items() if v is not None}
+
+
+def with_settings(sc: Scenario, overrides: dict[str, Any]) -> Scenario:
+    """``sc`` with ``overrides`` (from :func:`setting_overrides`) applied and validated again."""
+    return replace(sc, **overrides) if overrides else sc
 
 
 def validate_scenario(sc: Scenario) -> None:

@@ -45,7 +45,7 @@ from mrd import __version__, tempfiles
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError, load_plugins
 from mrd.errors import MrdError, WriteError
 from mrd.inputs import read_input_text
-from mrd.scenario import Scenario, read_toml
+from mrd.scenario import Scenario, read_toml, setting_overrides, with_settings
 from mrd.validate import VIOLATION_KINDS
 
 OK, ERROR, TIMEOUT, CRASHED = "ok", "error", "timeout", "crashed"
@@ -296,27 +296,18 @@ def scenarios_of(spec: BatchSpec) -> Iterator[tuple[Scenario, str, str]]:
     from mrd.scenario import load_scenario, movingai_scenario, read_scenario
 
     src = str(spec.path)
-    shared: dict[str, Any] = {
-        k: v
-        for k, v in (
-            ("cost", spec.cost),
-            ("corner_cutting", spec.corner_cutting),
-            ("sensing_radius", spec.sensing_radius),
-            ("max_steps", spec.max_steps),
-        )
-        if v is not None
-    }
+    shared = setting_overrides(spec.cost, spec.corner_cutting, spec.sensing_radius, spec.max_steps)
     for source in spec.sources:
         try:
             if isinstance(source, BuiltinSource):
                 for name in source.names:
                     sc = load_scenario(name)
                     mname = _map_name_of(datasets_root() / f"{name}.toml", sc.name)
-                    yield replace(sc, **shared) if shared else sc, source.pattern, mname
+                    yield with_settings(sc, shared), source.pattern, mname
             elif isinstance(source, FileSource):
                 for path in source.paths:
                     sc = read_scenario(path)
-                    yield replace(sc, **shared) if shared else sc, source.pattern, _map_name_of(path, sc.name)
+                    yield with_settings(sc, shared), source.pattern, _map_name_of(path, sc.name)
             else:
                 assert isinstance(source, MovingAISource)
                 for agents in source.agents:

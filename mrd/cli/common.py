@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
@@ -10,7 +9,15 @@ from typing import Annotated
 import typer
 
 from mrd.errors import MrdError
-from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, list_scenarios, load_scenario
+from mrd.scenario import (
+    DEFAULT_MAX_STEPS,
+    DEFAULT_SENSING_RADIUS,
+    Scenario,
+    list_scenarios,
+    load_scenario,
+    setting_overrides,
+    with_settings,
+)
 
 
 class Cost(StrEnum):
@@ -103,17 +110,7 @@ def with_overrides(
     max_steps: int | None = None,
 ) -> Scenario:
     """The scenario with the settings given on the command line replaced (validated again)."""
-    changes: dict[str, object] = {
-        k: v
-        for k, v in (
-            ("cost", cost),
-            ("corner_cutting", corner_cutting),
-            ("sensing_radius", sensing_radius),
-            ("max_steps", max_steps),
-        )
-        if v is not None
-    }
-    return replace(sc, **changes) if changes else sc  # type: ignore[arg-type]
+    return with_settings(sc, setting_overrides(cost, corner_cutting, sensing_radius, max_steps))
 
 
 def movingai_from_options(
