@@ -110,7 +110,8 @@ def with_overrides(
     max_steps: int | None = None,
 ) -> Scenario:
     """The scenario with the settings given on the command line replaced (validated again)."""
-    return with_settings(sc, setting_overrides(cost, corner_cutting, sensing_radius, max_steps))
+    plain_cost = None if cost is None else str(cost)  # a Cost enum member -> its plain value
+    return with_settings(sc, setting_overrides(plain_cost, corner_cutting, sensing_radius, max_steps))
 
 
 def movingai_from_options(
@@ -139,7 +140,7 @@ def movingai_from_options(
         map_path,
         scen_path,
         agents,
-        cost=cost or "unit",
+        cost=str(cost) if cost else "unit",
         corner_cutting=bool(corner_cutting),
         sensing_radius=DEFAULT_SENSING_RADIUS if sensing_radius is None else sensing_radius,
         max_steps=DEFAULT_MAX_STEPS if max_steps is None else max_steps,
