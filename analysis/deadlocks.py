@@ -49,6 +49,8 @@ from mrd.analysis.names import DEFAULT_MAX_PERIOD as DEFAULT_MAX_PERIOD
 from mrd.analysis.names import DEFAULT_MIN_REPEATS as DEFAULT_MIN_REPEATS
 from mrd.analysis.names import DEFAULT_MIN_VISITS as DEFAULT_MIN_VISITS
 
+from mrd.moves import MoveModel
+
 Distance = Literal["octile", "chebyshev", "geodesic"]
 _EPS = 1e-9
 COLUMNS = [
@@ -69,12 +71,10 @@ def _distances(
     maps: Mapping[str, npt.NDArray[np.uint8]] | None,
     runs: pd.DataFrame | None,
 ) -> npt.NDArray[np.float64]:
-    ax = np.abs(s[n.GOAL_X].to_numpy(np.int64) - s[n.X].to_numpy(np.int64))
-    ay = np.abs(s[n.GOAL_Y].to_numpy(np.int64) - s[n.Y].to_numpy(np.int64))
-    if distance == "chebyshev":
-        return np.asarray(np.maximum(ax, ay), dtype=np.float64)
-    if distance == "octile":
-        return np.asarray(np.maximum(ax, ay) + (math.sqrt(2.0) - 1.0) * np.minimum(ax, ay), dtype=np.float64)
+    dx = s[n.GOAL_X].to_numpy(np.int64) - s[n.X].to_numpy(np.int64)
+    dy = s[n.GOAL_Y].to_numpy(np.int64) - s[n.Y].to_numpy(np.int64)
+    if distance in ("chebyshev", "octile"):  # the move model's own free-space distances
+        return MoveModel(cost="unit" if distance == "chebyshev" else "octile").distances(dx, dy)
     if distance != "geodesic":
         raise ValueError(f"distance must be octile, chebyshev or geodesic, not {distance!r}")
     if maps is None:

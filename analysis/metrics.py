@@ -29,10 +29,9 @@ from mrd.analysis import names as n
 
 from mrd.events import CONFLICT_KINDS
 from mrd.grid import Cell
-from mrd.moves import MoveModel
+from mrd.moves import SQRT2, MoveModel
 from mrd.validate import COLLISION_KINDS, VIOLATION_KINDS, validate
 
-SQRT2 = math.sqrt(2.0)
 MapTable = Mapping[str, npt.NDArray[np.uint8]]
 
 

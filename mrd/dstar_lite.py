@@ -37,12 +37,6 @@ from mrd.grid import Cell
 from mrd.moves import DIRECTIONS, FixedOrder, Heading, MoveModel, TieBreak
 
 INF = math.inf
-OCTILE_SCALE = 10**12
-"""Octile costs are integers internally: straight = OCTILE_SCALE, diagonal = round(sqrt(2) * OCTILE_SCALE).
-With floats, equal path costs summed in different orders differ in the last bits; the search then stops
-with some equally short successors not yet expanded (their keys compare 1 ulp too large) and the
-tie-break never sees them. Integer sums are exact and order-free, so ties are real ties. The rounding
-error is below 1e-12 per diagonal move. Unit costs are plain integers (scale 1)."""
 
 Key = tuple[float, float]
 
@@ -72,9 +66,7 @@ class DStarLite:
         n = len(self._blocked)
 
         # neighbour table: (direction, id offset, cost, corner offset a, corner offset b); corners 0 = none
-        octile = self.model.cost == "octile" and self.model.connectivity == 8
-        self._scale = OCTILE_SCALE if octile else 1
-        self._diag = round(math.sqrt(2.0) * OCTILE_SCALE) if octile else 1
+        self._scale, self._diag = self.model.integer_costs
         nbrs: list[tuple[int, int, int, int, int]] = []
         for d in self.model.directions:
             dx, dy = DIRECTIONS[d]
@@ -85,7 +77,7 @@ class DStarLite:
                 ca, cb = dx, dy * wp
             nbrs.append((d, off, cost, ca, cb))
         self._nbrs = tuple(nbrs)
-        self._hmode = 0 if self.model.connectivity == 4 else (1 if self.model.cost == "unit" else 2)
+        self._hmode = {"manhattan": 0, "chebyshev": 1, "octile": 2}[self.model.heuristic_kind]
 
         for name, cell in (("start", start), ("goal", goal)):
             if not (0 <= cell[0] < self.width and 0 <= cell[1] < self.height):

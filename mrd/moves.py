@@ -16,6 +16,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, Protocol, TypeAlias
 
+import numpy as np
+import numpy.typing as npt
+
 CostModel: TypeAlias = Literal["unit", "octile"]
 Heading: TypeAlias = int
 
@@ -31,6 +34,12 @@ DIRECTIONS: tuple[tuple[int, int], ...] = (
 )
 DIRECTION_NAMES: tuple[str, ...] = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
 SQRT2 = math.sqrt(2.0)
+OCTILE_SCALE = 10**12
+"""Octile costs are integers for D* Lite: straight = OCTILE_SCALE, diagonal = round(sqrt(2) * OCTILE_SCALE).
+With floats, equal path costs summed in different orders differ in the last bits; the search then stops
+with some equally short successors not yet expanded (their keys compare 1 ulp too large) and the
+tie-break never sees them. Integer sums are exact and order-free, so ties are real ties. The rounding
+error is below 1e-12 per diagonal move. Unit costs are plain integers (scale 1)."""
 
 
 def direction_of(dx: int, dy: int) -> Heading:
@@ -115,6 +124,31 @@ class MoveModel:
 
     def step_cost(self, direction: Heading) -> float:
         return self.diagonal_cost if direction % 2 == 1 else 1.0
+
+    @property
+    def integer_costs(self) -> tuple[int, int]:
+        """(straight, diagonal) step costs as exact integers: the table D* Lite and its kernel search
+        with (divide by the straight cost for path lengths)."""
+        if self.cost == "octile" and self.connectivity == 8:
+            return OCTILE_SCALE, round(SQRT2 * OCTILE_SCALE)
+        return 1, 1
+
+    @property
+    def heuristic_kind(self) -> Literal["manhattan", "chebyshev", "octile"]:
+        """Which distance :meth:`heuristic` is (D* Lite's integer heuristic follows the same rule)."""
+        if self.connectivity == 4:
+            return "manhattan"
+        return "chebyshev" if self.cost == "unit" else "octile"
+
+    def distances(self, dx: npt.ArrayLike, dy: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """:meth:`heuristic` for arrays of displacements (free-space distances, e.g. for analysis)."""
+        ax, ay = np.abs(np.asarray(dx, dtype=np.int64)), np.abs(np.asarray(dy, dtype=np.int64))
+        kind = self.heuristic_kind
+        if kind == "manhattan":
+            return (ax + ay).astype(np.float64)
+        if kind == "chebyshev":
+            return np.maximum(ax, ay).astype(np.float64)
+        return np.maximum(ax, ay) + (SQRT2 - 1.0) * np.minimum(ax, ay)
 
     def heuristic(self, dx: int, dy: int) -> float:
         """Admissible and consistent distance estimate for a displacement ``(dx, dy)``."""
