@@ -38,7 +38,8 @@ import numpy as np
 from mrd.events import EscapeEvent
 from mrd.grid import OBSTACLE, Cell
 from mrd.lacam import Config, JointGraph, JointPlanFailed, JointPlanner
-from mrd.robot import ACTIVE, AT_GOAL, STOPPED, RobotAgent
+from mrd.planner import ACTIVE, AT_GOAL, STOPPED
+from mrd.robot import RobotAgent
 from mrd.scenario import Scenario
 
 STALL_STEPS = 8

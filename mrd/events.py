@@ -65,6 +65,8 @@ class ConflictEvent:
     """How many of ``cells`` this conflict newly made AUVs (the rest already were)."""
 
 
+RunStatus: TypeAlias = Literal["solved", "max_steps", "stuck"]
+"""How a run ended: every robot home, the step limit, or no robot left active (some stopped)."""
 EscapeAction: TypeAlias = Literal["start", "replan", "done", "failed", "guard"]
 ESCAPE_ACTIONS: tuple[EscapeAction, ...] = ("start", "replan", "done", "failed", "guard")
 
@@ -171,7 +173,7 @@ class RunEnd:
     """Number of steps taken (T); trajectories have T + 1 cells."""
     final_positions: tuple[Cell, ...]
     reached: tuple[bool, ...]
-    status: Literal["solved", "max_steps", "stuck"]
+    status: RunStatus
     """solved: all robots at their goals; max_steps: limit hit; stuck: every robot not at its goal
     announced "no path"."""
     no_path: tuple[int, ...] = ()

@@ -44,8 +44,9 @@ from mrd.conflicts import adjacent, classify, crossing, cst2
 from mrd.escape import STALL_STEPS, EscapeLayer, first_collision
 from mrd.events import ConflictEvent, ConflictKind, EscapeEvent, StepRecord
 from mrd.grid import Cell
+from mrd.planner import ACTIVE, STOPPED
 from mrd.planner_base import GridPlanner, StepReport
-from mrd.robot import ACTIVE, STOPPED, RobotAgent
+from mrd.robot import RobotAgent
 from mrd.scenario import Scenario
 
 MAX_PASSES = 4
@@ -79,6 +80,9 @@ class MRDStarLite(GridPlanner):
         self.parked_as_obstacles = parked_as_obstacles
         self.recheck = recheck
         self.escaper = EscapeLayer(self.robots, scenario, escape_after) if escape else None
+
+    def run_extra(self) -> dict[str, str]:
+        return {"templates": self.templates.name}
 
     @staticmethod
     def _apply(

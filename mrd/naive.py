@@ -12,8 +12,8 @@ from __future__ import annotations
 import time
 
 from mrd.events import StepRecord
+from mrd.planner import ACTIVE, STOPPED
 from mrd.planner_base import GridPlanner, StepReport
-from mrd.robot import ACTIVE, STOPPED
 
 
 class NaivePlanner(GridPlanner):

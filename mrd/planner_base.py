@@ -11,7 +11,8 @@ from collections.abc import Sequence
 
 from mrd.events import ConflictEvent, EscapeEvent, RobotStep, StepRecord
 from mrd.grid import Cell
-from mrd.robot import ACTIVE, AT_GOAL, STOPPED, RobotAgent
+from mrd.planner import ACTIVE, AT_GOAL, STOPPED, RobotStatus
+from mrd.robot import RobotAgent
 from mrd.scenario import Scenario
 
 PATH_CAP = 64
@@ -22,6 +23,8 @@ StepReport = tuple[tuple[Cell, ...], float, int]
 
 
 class GridPlanner(ABC):
+    """The D* Lite planners' base: one ``RobotAgent`` per robot (a ``mrd.planner.Planner``)."""
+
     name = "base"
     capture_plans = True
     """Build ``RobotStep.planned_path`` (up to ``PATH_CAP`` argmin steps per robot and step): only a
@@ -91,3 +94,12 @@ class GridPlanner(ABC):
     def apply(self, record: StepRecord) -> None:
         for r, rs in zip(self.robots, record.robots, strict=True):
             r.advance(rs.next_position)
+
+    def statuses(self) -> list[RobotStatus]:
+        return [r.status for r in self.robots]
+
+    def positions(self) -> list[Cell]:
+        return [r.pos for r in self.robots]
+
+    def run_extra(self) -> dict[str, str]:
+        return {}

@@ -15,9 +15,8 @@ from mrd.dstar_lite import DStarLite
 from mrd.events import AuvCell, DStarKeys
 from mrd.grid import OBSTACLE, UNKNOWN, Cell
 from mrd.moves import Heading, SmallestTurn, TieBreak, direction_of, snap_heading
+from mrd.planner import ACTIVE, AT_GOAL, RobotStatus
 from mrd.scenario import TRUTH_HIDDEN, RobotSpec, Scenario
-
-ACTIVE, AT_GOAL, STOPPED = "active", "at_goal", "stopped"
 
 
 class RobotAgent:
@@ -34,7 +33,7 @@ class RobotAgent:
         )
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
-        self.status = AT_GOAL if spec.start == spec.goal else ACTIVE
+        self.status: RobotStatus = AT_GOAL if spec.start == spec.goal else ACTIVE
         self.keep_plans = False
         """Set by the MR-D* Lite planners: ``keep`` is tracked (docs/decisions.md, plans kept among ties)."""
         self.keep: Cell | None = None

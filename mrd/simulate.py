@@ -7,19 +7,28 @@ ends when every robot is at its goal or stopped (no path because of obstacles), 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from mrd.errors import MrdError
-from mrd.events import Event, RunEnd, RunStart, StepRecord
+from mrd.events import Event, RunEnd, RunStart, RunStatus, StepRecord
 from mrd.grid import Cell
 from mrd.mrdstar import MRDStarLite
 from mrd.naive import NaivePlanner
-from mrd.planner_base import GridPlanner
-from mrd.robot import ACTIVE, AT_GOAL, STOPPED
+from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, PlannerFactory
 from mrd.scenario import Scenario
 
-PlannerFactory = Callable[[Scenario, bool], GridPlanner]
+
+def _peer(name: str) -> PlannerFactory:
+    """A factory that imports the peer adapter (and its library) only when a planner is built."""
+
+    def make(scenario: Scenario, capture_fields: bool) -> Planner:
+        from mrd.peers import make_peer_planner
+
+        return make_peer_planner(name, scenario, capture_fields)
+
+    return make
+
 
 PLANNERS: dict[str, PlannerFactory] = {
     "mrdstar": lambda sc, capture: MRDStarLite(sc, capture_fields=capture),
@@ -34,33 +43,20 @@ PLANNERS: dict[str, PlannerFactory] = {
     # mrdstar with its escape layer switched off (docs/decisions.md): the paper's rules + 3 extensions
     "mrdstar-no-escape": lambda sc, capture: MRDStarLite(sc, capture_fields=capture, escape=False),
     "naive": lambda sc, capture: NaivePlanner(sc, capture_fields=capture),
-    # Peers from the optional extra `peers` (docs/peers.md): make_planner imports mrd.peers on demand.
-    "pymapf-pibt": lambda sc, capture: make_planner("pymapf-pibt", sc, capture),
-    "pymapf-pp": lambda sc, capture: make_planner("pymapf-pp", sc, capture),
-    "pymapf-lacam": lambda sc, capture: make_planner("pymapf-lacam", sc, capture),
+    # Peers from the optional extra `peers` (docs/peers.md), imported when first built.
+    "pymapf-pibt": _peer("pymapf-pibt"),
+    "pymapf-pp": _peer("pymapf-pp"),
+    "pymapf-lacam": _peer("pymapf-lacam"),
 }
-"""Planner names accepted by ``mrd run``/``mrd record``; adapters may register more."""
+"""Planner names accepted by ``mrd run``/``mrd record``/batch specs; plugins may register more."""
 
 
-def make_planner(name: str, scenario: Scenario, capture_fields: bool = False) -> GridPlanner:
-    if name.startswith("pymapf-") and name in PLANNERS:
-        from mrd.peers import make_peer_planner  # imports pymapf only when a planner is built
-
-        return make_peer_planner(name, scenario, capture_fields)
+def make_planner(name: str, scenario: Scenario, capture_fields: bool = False) -> Planner:
     try:
         factory = PLANNERS[name]
     except KeyError:
         raise MrdError(f"unknown planner {name!r} (choose from: {', '.join(sorted(PLANNERS))})") from None
     return factory(scenario, capture_fields)
-
-
-def planner_extra(p: GridPlanner) -> dict[str, str]:
-    """Planner settings worth recording with the run (template set; a peer solver's status)."""
-    extra: dict[str, str] = {}
-    if isinstance(p, MRDStarLite):
-        extra["templates"] = p.templates.name
-    extra.update({str(k): str(v) for k, v in getattr(p, "run_extra", {}).items()})
-    return extra
 
 
 def iter_run(
@@ -84,27 +80,23 @@ def iter_run(
         starts=tuple(r.start for r in scenario.robots),
         goals=tuple(r.goal for r in scenario.robots),
         description=scenario.description,
-        extra={"connectivity": str(scenario.connectivity), **planner_extra(p)},
+        extra={"connectivity": str(scenario.connectivity), **p.run_extra()},
     )
     step = 0
-    while step < scenario.max_steps and any(r.status == ACTIVE for r in p.robots):
+    while step < scenario.max_steps and ACTIVE in p.statuses():
         record = p.decide(step)
         p.apply(record)
         yield record
         step += 1
-    reached = tuple(r.status == AT_GOAL for r in p.robots)
-    if all(reached):
-        status = "solved"
-    elif not any(r.status == ACTIVE for r in p.robots):
-        status = "stuck"
-    else:
-        status = "max_steps"
+    statuses = list(p.statuses())
+    reached = tuple(s == AT_GOAL for s in statuses)
+    status: RunStatus = "solved" if all(reached) else "stuck" if ACTIVE not in statuses else "max_steps"
     yield RunEnd(
         steps=step,
-        final_positions=tuple(r.pos for r in p.robots),
+        final_positions=tuple(p.positions()),
         reached=reached,
-        status=status,  # type: ignore[arg-type]
-        no_path=tuple(r.index for r in p.robots if r.status == STOPPED),
+        status=status,
+        no_path=tuple(i for i, s in enumerate(statuses) if s == STOPPED),
     )
 
 

@@ -268,7 +268,7 @@ def test_unsolvable_instance_ends_stuck_with_the_reason(planner: str) -> None:
     p = PymapfPlanner(sc, planner)
     assert p.solve_info.status == "solver_failed"
     assert "R1" in p.solve_info.detail and "reach" in p.solve_info.detail
-    assert p.run_extra["peer_status"] == "solver_failed"
+    assert p.run_extra()["peer_status"] == "solver_failed"
     result = run(sc, planner)
     assert result.end.status == "stuck" and result.end.steps == 1
     assert result.end.no_path == (0, 1) and result.end.reached == (False, False, True)
@@ -282,17 +282,17 @@ def test_unsolvable_instance_ends_stuck_with_the_reason(planner: str) -> None:
 @pytest.mark.parametrize("planner", PEERS)
 def test_time_limit_ends_the_run_stuck(planner: str) -> None:
     from mrd.peers import PymapfPlanner
-    from mrd.robot import ACTIVE, STOPPED
+    from mrd.planner import ACTIVE, STOPPED
 
     p = PymapfPlanner(scene("movingai-10"), planner, time_limit=0.0)
-    assert p.solve_info.status == "solver_timeout" and p.run_extra["peer_status"] == "solver_timeout"
+    assert p.solve_info.status == "solver_timeout" and p.run_extra()["peer_status"] == "solver_timeout"
     # the step loop of mrd.simulate.iter_run: every robot waits once with the reason, then is stopped
     record = p.decide(0)
     p.apply(record)
     assert {rs.wait_reason for rs in record.robots} == {"solver_timeout"}
     assert {rs.action for rs in record.robots} == {"wait"}
-    assert not any(r.status == ACTIVE for r in p.robots)  # so the run ends after 1 step, stuck
-    assert {r.status for r in p.robots} == {STOPPED}
+    assert ACTIVE not in p.statuses()  # so the run ends after 1 step, stuck
+    assert set(p.statuses()) == {STOPPED}
 
 
 @needs_pymapf

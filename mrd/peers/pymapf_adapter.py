@@ -27,15 +27,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
 from mrd.errors import MrdError
-from mrd.events import Action, DStarKeys, RobotStep, StepRecord
+from mrd.events import Action, RobotStep, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS, Heading, direction_of, snap_heading
-from mrd.planner_base import PATH_CAP, GridPlanner
-from mrd.robot import ACTIVE, AT_GOAL, STOPPED, RobotAgent
+from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, RobotStatus
+from mrd.planner_base import PATH_CAP
 from mrd.scenario import RobotSpec, Scenario
 
 ALGORITHMS: dict[str, str] = {
@@ -241,12 +238,8 @@ def _heading(a: Cell, b: Cell, before: Heading) -> Heading:
     return snap_heading(dx, dy)  # a jump (the validator reports it): keep the loop running
 
 
-class PeerRobot(RobotAgent):
-    """A robot that replays a precomputed path: RobotAgent's public state, without belief or D* Lite.
-
-    ``RobotAgent.__init__`` is deliberately not called: it builds and runs a D* Lite search per robot,
-    which a replayed plan never uses. The methods that would touch that search are overridden.
-    """
+class PeerRobot:
+    """A robot that replays a precomputed path: position, heading and status, no belief or D* Lite."""
 
     def __init__(self, index: int, spec: RobotSpec, path: tuple[Cell, ...] | None) -> None:
         self.index = index
@@ -255,12 +248,11 @@ class PeerRobot(RobotAgent):
         self.goal = spec.goal
         self.pos = spec.start
         self.heading = snap_heading(spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1])
-        self.temp = {}
         self.path = path
         """None when the solve failed: the robot stays where it is."""
         self.t = 0
         parked = path is not None and len(path) == 1
-        self.status = AT_GOAL if parked or (path is None and spec.start == spec.goal) else ACTIVE
+        self.status: RobotStatus = AT_GOAL if parked or (path is None and spec.start == spec.goal) else ACTIVE
 
     def cell_at(self, t: int) -> Cell:
         if self.path is None:
@@ -279,25 +271,6 @@ class PeerRobot(RobotAgent):
                     break
         return tuple(out)
 
-    # The RobotAgent methods below would use the D* Lite search this robot does not have.
-    def sense(self, truth: npt.NDArray[np.uint8], radius: int) -> tuple[Cell, ...]:
-        return ()  # the plan was made with every obstacle known
-
-    def clear_temp(self) -> None:
-        return None
-
-    def add_temp(self, cells: tuple[Cell, ...], template: str, source: int) -> tuple[Cell, ...]:
-        return ()
-
-    def next_move(self) -> tuple[Cell, Heading] | None:
-        if self.status != ACTIVE:
-            return None
-        nxt = self.cell_at(self.t + 1)
-        return None if nxt == self.pos else (nxt, _heading(self.pos, nxt, self.heading))
-
-    def keys(self, expansions: int) -> DStarKeys:
-        raise MrdError("a replayed pymapf plan has no D* Lite keys")
-
     def advance(self, cell: Cell) -> None:
         self.heading = _heading(self.pos, cell, self.heading)
         self.pos = cell
@@ -308,11 +281,11 @@ class PeerRobot(RobotAgent):
             self.status = AT_GOAL if self.pos == self.goal else STOPPED
 
 
-class PymapfPlanner(GridPlanner):
-    """Replays one offline pymapf solve as mrd steps (see the module docstring).
+class PymapfPlanner:
+    """Replays one offline pymapf solve as mrd steps (see the module docstring); a ``mrd.planner.Planner``.
 
-    ``GridPlanner.__init__`` is not called (it would build one D* Lite per robot); robots are
-    ``PeerRobot``. When the solve fails, the first step has every unfinished robot wait with the failure
+    Its robots are ``PeerRobot``s (no D* Lite: the plan was made with every obstacle known). When the
+    solve fails, the first step has every unfinished robot wait with the failure
     as ``wait_reason``; they are then stopped, so the run ends ``stuck`` with them in ``no_path``.
     """
 
@@ -326,18 +299,22 @@ class PymapfPlanner(GridPlanner):
         seed: int | None = None,
     ) -> None:
         self.scenario = scenario
-        self.truth = scenario.truth
         self.capture_fields = capture_fields  # accepted, but there are no g/rhs fields to capture
+        self.capture_plans = True
         self.name = planner
         self.solve_info = solve_with_pymapf(scenario, planner, time_limit=time_limit, seed=seed)
         plans = self.solve_info.paths or (None,) * len(scenario.robots)
         self.peers = [PeerRobot(i, spec, plans[i]) for i, spec in enumerate(scenario.robots)]
-        self.robots = list[RobotAgent](self.peers)
 
-    @property
     def run_extra(self) -> dict[str, str]:
         """The solve as flat strings: ``mrd.simulate.iter_run`` merges them into ``RunStart.extra``."""
         return self.solve_info.as_extra()
+
+    def statuses(self) -> list[RobotStatus]:
+        return [r.status for r in self.peers]
+
+    def positions(self) -> list[Cell]:
+        return [r.pos for r in self.peers]
 
     def decide(self, step: int) -> StepRecord:
         failed = self.solve_info.status != "solved"
@@ -374,6 +351,6 @@ class PymapfPlanner(GridPlanner):
                 r.status = STOPPED
 
 
-def make_peer_planner(name: str, scenario: Scenario, capture_fields: bool = False) -> GridPlanner:
+def make_peer_planner(name: str, scenario: Scenario, capture_fields: bool = False) -> Planner:
     """The factory ``mrd.simulate.make_planner`` calls for ``pymapf-*`` names (``DEFAULT_TIME_LIMIT``)."""
     return PymapfPlanner(scenario, name, capture_fields, time_limit=DEFAULT_TIME_LIMIT)
