@@ -13,7 +13,7 @@ from __future__ import annotations
 import difflib
 import fnmatch
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +56,6 @@ class Scenario:
     max_steps: int = DEFAULT_MAX_STEPS
     seed: int = 0
     source: str = ""
-    extra: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         truth = np.array(self.truth, dtype=np.uint8, copy=True)

@@ -256,11 +256,10 @@ def test_run_id_follows_the_documented_recipe() -> None:
         sensing_radius=2,
         max_steps=40,
         seed=7,
-        extra={"zeta": "1", "alpha": "x"},
     )
     cells = hashlib.sha256(bytes([0, 1, 0, 0, 0, 2])).hexdigest()  # uint8 cells, row by row ([y, x])
     canonical = (
-        '{"connectivity":4,"corner_cutting":true,"cost":"octile","extra":{"alpha":"x","zeta":"1"},'
+        '{"connectivity":4,"corner_cutting":true,"cost":"octile","extra":{},'
         '"max_steps":40,"mrd":"0.0.0-test","planner":"mrdstar",'
         '"robots":[["R1",0,0,2,0],["R2",0,1,1,1]],"scenario":"test/inline","seed":7,"sensing_radius":2,'
         f'"truth":[2,3,"{cells}"]}}'

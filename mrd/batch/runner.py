@@ -274,7 +274,9 @@ def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
         "sensing_radius": scenario.sensing_radius,
         "max_steps": scenario.max_steps,
         "seed": scenario.seed,
-        "extra": dict(sorted(scenario.extra.items())),
+        # was Scenario.extra (never set, since removed): kept as {} so that every run id, and so the resume of
+        # an existing batch folder, stays what it was
+        "extra": {},
     }
     text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
