@@ -20,17 +20,9 @@ import pytest
 from typer.testing import CliRunner
 
 from mrd.batch.frames import RunCollector, run_metrics_row
-from mrd.batch.runner import (
-    ERROR,
-    OK,
-    TIMING_COLUMNS,
-    load_results,
-    plan_runs,
-    result_path,
-    run_batch,
-    run_id,
-    write_result,
-)
+from mrd.batch.plan import plan_runs, run_id
+from mrd.batch.results import ERROR, OK, TIMING_COLUMNS, load_results, result_path, write_result
+from mrd.batch.runner import run_batch
 from mrd.batch.spec import SpecError, load_spec
 from mrd.errors import MrdError
 from mrd.scenario import load_scenario, movingai_scenario
@@ -224,7 +216,7 @@ def test_run_ids_are_stable_and_depend_on_every_input() -> None:
     assert a not in others and len(others) == 5
     # it does not depend on the process (no hash(), no dict order)
     code = (
-        "from mrd.batch.runner import run_id; from mrd.scenario import load_scenario; "
+        "from mrd.batch.plan import run_id; from mrd.scenario import load_scenario; "
         "print(run_id(load_scenario('paper/cst1-ne'), 'mrdstar'))"
     )
     out = subprocess.run(
@@ -546,7 +538,7 @@ def test_a_run_whose_metrics_fail_after_recording_leaves_no_recording(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import mrd.batch.frames as frames
-    from mrd.batch.runner import execute
+    from mrd.batch.worker import execute
 
     spec = write_spec(tmp_path, 'scenarios = ["paper/cst1-ne"]\nplanners = ["naive"]\ndetail = "summary"\n')
     (task,) = plan_runs(load_spec(spec), tmp_path / "out").tasks

@@ -204,7 +204,7 @@ MOVINGAI = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movi
 @pytest.mark.skipif(not (MOVINGAI / "maps").is_dir(), reason="../shared/benchmarks/movingai not present")
 @pytest.mark.parametrize("cost", ["unit", "octile"])
 def test_the_movingai_sweep_ships_as_a_batch_spec(cost: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    from mrd.batch.runner import plan_runs
+    from mrd.batch.plan import plan_runs
     from mrd.batch.spec import load_spec
 
     monkeypatch.setenv("MRD_MOVINGAI", str(MOVINGAI))

@@ -17,8 +17,16 @@ def __getattr__(name: str) -> Any:
         from mrd.batch import spec
 
         return getattr(spec, name)
-    if name in ("load_results", "plan_runs", "run_batch", "run_id"):
-        from mrd.batch import runner
+    if name == "load_results":
+        from mrd.batch.results import load_results
 
-        return getattr(runner, name)
+        return load_results
+    if name in ("plan_runs", "run_id"):
+        from mrd.batch import plan
+
+        return getattr(plan, name)
+    if name == "run_batch":
+        from mrd.batch.runner import run_batch
+
+        return run_batch
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -5,7 +5,7 @@ because a sweep of thousands of runs that dies on a typo in its last entry waste
 message names the spec file and the key (``sweep.toml: scenarios[2].agents: ...``).
 
 ``load_spec`` checks structure, types, that files and built-in suites exist and that planners are known
-(after importing plugins). Scenario *contents* are parsed by ``mrd.batch.runner.plan_runs``, which is
+(after importing plugins). Scenario *contents* are parsed by ``mrd.batch.plan.plan_runs``, which is
 also called before anything runs.
 """
 

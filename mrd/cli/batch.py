@@ -55,7 +55,8 @@ def batch_command(
     ] = False,
 ) -> None:
     """Run every scenario x planner x seed of a batch spec; resumable (finished runs are skipped)."""
-    from mrd.batch.runner import plan_runs, run_batch
+    from mrd.batch.plan import plan_runs
+    from mrd.batch.runner import run_batch
     from mrd.batch.spec import load_spec
 
     if workers is not None and workers < 1:
@@ -159,7 +160,7 @@ def batch_command(
 
 
 def _print_summary(report: Any) -> None:
-    from mrd.batch.runner import summary_rows
+    from mrd.batch.results import summary_rows
 
     rows = summary_rows(report.results)
     header = (

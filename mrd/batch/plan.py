@@ -1,0 +1,142 @@
+"""From a spec to runs: every scenario x planner x seed, each with an id that is a hash of everything
+that determines its result (scenario contents and settings, planner, seed, mrd version), so the same
+inputs get the same id on any machine and a changed scenario file gets a new one."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tomllib
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from mrd import __version__
+from mrd.batch.results import RUNS_DIR
+from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError
+from mrd.errors import MrdError
+from mrd.inputs import read_input_text
+from mrd.scenario import Scenario, read_toml, setting_overrides, with_settings
+
+
+# ---- runs ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunTask:
+    """Everything a worker needs for one run (picklable; the scenario travels with it)."""
+
+    run_id: str
+    scenario: Scenario
+    planner: str
+    source: str
+    map_name: str
+    detail: str
+    time_limit: float
+    plugins: tuple[str, ...] = ()
+    version: str = __version__
+    rrd: str | None = None
+    """Absolute path of the recording to write, None when ``detail = "none"``."""
+    rrd_rel: str | None = None
+
+
+def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
+    """Short hash of a run's canonical inputs: the same on every machine and Python process."""
+    import numpy as np
+
+    truth = np.ascontiguousarray(scenario.truth, dtype=np.uint8)
+    canon = {
+        "mrd": version,
+        "planner": planner,
+        "scenario": scenario.name,
+        "truth": [int(truth.shape[0]), int(truth.shape[1]), hashlib.sha256(truth.tobytes()).hexdigest()],
+        "robots": [[r.id, *r.start, *r.goal] for r in scenario.robots],
+        "cost": scenario.cost,
+        "corner_cutting": scenario.corner_cutting,
+        "connectivity": scenario.connectivity,
+        "sensing_radius": scenario.sensing_radius,
+        "max_steps": scenario.max_steps,
+        "seed": scenario.seed,
+        # was Scenario.extra (never set, since removed): kept as {} so that every run id, and so the resume of
+        # an existing batch folder, stays what it was
+        "extra": {},
+    }
+    text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _map_name_of(path: Path, default: str) -> str:
+    """The map's file stem when a scenario file takes its map from a file, else ``default``."""
+    try:
+        data = read_toml(read_input_text(path))
+        mf = data.get("map", {}).get("file")
+    except (MrdError, tomllib.TOMLDecodeError, AttributeError):
+        return default
+    return Path(mf).stem if isinstance(mf, str) else default
+
+
+def scenarios_of(spec: BatchSpec) -> Iterator[tuple[Scenario, str, str]]:
+    """(scenario with the spec's shared settings applied, source label, map name), seeds not yet applied."""
+    from mrd.builtin import datasets_root
+    from mrd.scenario import load_scenario, movingai_scenario, read_scenario
+
+    src = str(spec.path)
+    shared = setting_overrides(spec.cost, spec.corner_cutting, spec.sensing_radius, spec.max_steps)
+    for source in spec.sources:
+        try:
+            if isinstance(source, BuiltinSource):
+                for name in source.names:
+                    sc = load_scenario(name)
+                    mname = _map_name_of(datasets_root() / f"{name}.toml", sc.name)
+                    yield with_settings(sc, shared), source.pattern, mname
+            elif isinstance(source, FileSource):
+                for path in source.paths:
+                    sc = read_scenario(path)
+                    yield with_settings(sc, shared), source.pattern, _map_name_of(path, sc.name)
+            else:
+                assert isinstance(source, MovingAISource)
+                for agents in source.agents:
+                    sc = movingai_scenario(source.map, source.scen, agents, **shared)
+                    yield sc, f"{source.map.name} + {source.scen.name}", source.map.stem
+        except SpecError:
+            raise
+        except MrdError as exc:
+            raise SpecError(src, source.key, str(exc)) from None
+
+
+@dataclass
+class Plan:
+    tasks: list[RunTask]
+    duplicates: int = 0
+    """Runs named twice by the spec (overlapping sources): run once."""
+
+
+def plan_runs(spec: BatchSpec, out: str | os.PathLike[str]) -> Plan:
+    """Every run of the spec, loading (and so validating) every scenario; raises SpecError."""
+    out_dir = Path(out).resolve()
+    tasks: dict[str, RunTask] = {}
+    dup = 0
+    for sc, source, mname in scenarios_of(spec):
+        seeds = spec.seeds if spec.seeds is not None else (sc.seed,)
+        for seed in seeds:
+            seeded = sc if seed == sc.seed else replace(sc, seed=seed)
+            for planner in spec.planners:
+                rid = run_id(seeded, planner)
+                if rid in tasks:
+                    dup += 1
+                    continue
+                rel = f"{RUNS_DIR}/{rid}.rrd" if spec.detail != "none" else None
+                tasks[rid] = RunTask(
+                    run_id=rid,
+                    scenario=seeded,
+                    planner=planner,
+                    source=source,
+                    map_name=mname,
+                    detail=spec.detail,
+                    time_limit=spec.time_limit,
+                    plugins=spec.plugins,
+                    rrd=str(out_dir / rel) if rel else None,
+                    rrd_rel=rel,
+                )
+    return Plan(list(tasks.values()), dup)
+
+
