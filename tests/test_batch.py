@@ -622,3 +622,19 @@ def test_dask_cluster_gives_the_same_rows_as_the_local_pool(
     pd.testing.assert_frame_equal(a, b)
     assert all(result_path(tmp_path / "out", i).is_file() for i in b["run_id"])
     assert len(list((tmp_path / "out" / "runs").glob("*.rrd"))) == len(b)
+
+
+def test_workers_that_cannot_start_stop_the_batch_with_one_line(tmp_path: Path) -> None:
+    plugin = tmp_path / "dies_in_workers.py"
+    plugin.write_text(
+        "import multiprocessing, os\n"
+        "if multiprocessing.current_process().name != 'MainProcess':\n"
+        "    os._exit(5)\n"
+    )
+    body = f'scenarios = ["paper/demo"]\nplanners = ["mrdstar"]\nplugins = ["{plugin}"]\n'
+    spec = write_spec(tmp_path, body)
+    r = subprocess.run([*CLI, "batch", str(spec), "--out", str(tmp_path / "o"), "-j", "1"],
+                       env=env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    errors = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    want = "error: worker processes fail to start: a worker exited with code 5 during its warm-up"
+    assert r.returncode == 2 and errors == [want], r.stderr

@@ -1,7 +1,12 @@
-"""Local execution: each worker is its own single-process ``ProcessPoolExecutor`` (a "slot") with one run at
-a time. When a worker dies only its slot breaks, so the run that killed it is known (``crashed``); a
-hung worker is killed (the hard guard: time limit + grace) without touching the rest; workers exit by
-themselves when the driver is gone."""
+"""Local execution: worker processes that the driver owns (``multiprocessing``, spawned), one run at a time
+each (a "slot"). When a worker dies only its slot breaks, so the run that killed it is known
+(``crashed``, with the process's exit code); a hung worker is killed (the hard guard: time limit +
+grace) without touching the rest; workers exit by themselves when the driver is gone.
+
+Driver and worker talk over a pipe: the worker sends ``("ready", None)`` after its warm-up, then one
+message per task it is sent: ``("row", row)``, ``("error", message)`` (the row could not be sent) or
+``("write_error", message)`` (the output cannot be written: the batch stops). ``None`` tells it to exit.
+"""
 
 from __future__ import annotations
 
@@ -13,8 +18,8 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
 from typing import Any
 
 from mrd.batch.plan import RunTask
@@ -22,88 +27,102 @@ from mrd.batch.results import CRASHED, DEFAULT_HARD_GRACE, ERROR, POLL_SECONDS, 
 from mrd.batch.worker import execute, failed_row, warm_up
 from mrd.errors import MrdError, WriteError
 
+ORPHAN_POLL_SECONDS = 0.5
+"""How often a worker checks that its driver still exists."""
+STARTUP_SECONDS = 120.0
+"""A worker that has not finished its warm-up (imports, the kernel's cache) by then is given up."""
 
-# ---- local execution -----------------------------------------------------------------------------------
+
 def _context() -> Any:
     # spawn: workers start from a clean interpreter (no inherited threads from rich, Arrow or Rerun)
     return mp.get_context("spawn")
-
-
-ORPHANPOLL_SECONDS_SECONDS = 0.5
-"""How often a worker checks that its driver still exists."""
 
 
 def _exit_when_orphaned(driver: int) -> None:
     """Exit at once when the driver is gone: a SIGKILLed driver cannot stop its workers, and orphans
     would keep running (and hold the driver's stdout/stderr open) for minutes."""
     while True:
-        time.sleep(ORPHANPOLL_SECONDS_SECONDS)
+        time.sleep(ORPHAN_POLL_SECONDS)
         if os.getppid() != driver:  # re-parented: the driver died
             os._exit(1)
 
 
-def _worker_init(driver: int) -> None:
-    """Ctrl-C goes to the whole process group: only the driver handles it (and stops the workers).
+def _worker_main(conn: Connection, driver: int, plugins: tuple[str, ...]) -> None:
+    """A worker process: warm up, then run each task the driver sends until it sends ``None``.
 
-    A daemon thread watches the driver and ends the worker when the driver is gone."""
+    Ctrl-C goes to the whole process group: only the driver handles it (and stops the workers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_when_orphaned, args=(driver,), daemon=True).start()
+    try:
+        warm_up(plugins)
+    except BaseException as exc:
+        conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", None))
+    while True:
+        task = conn.recv()
+        if task is None:
+            return
+        try:
+            row = execute(task)
+        except WriteError as exc:
+            conn.send(("write_error", str(exc)))
+            continue
+        try:
+            conn.send(("row", row))
+        except Exception as exc:  # a row that cannot be pickled (pickling fails before anything is sent)
+            conn.send(("error", f"{type(exc).__name__}: {exc}".splitlines()[0][:500]))
 
 
 class _Slot:
-    """One worker process (a single-process pool) running at most one task."""
+    """One worker process running at most one task."""
 
     def __init__(self, plugins: tuple[str, ...]) -> None:
         self.plugins = plugins
-        self.pool: ProcessPoolExecutor | None = None
-        self.future: Future[Any] | None = None
-        self.procs: list[Any] = []
+        self.proc: BaseProcess | None = None
+        self.conn: Connection | None = None
         self.task: RunTask | None = None
         self.started = 0.0
         self.warming = False
 
-    def _procs(self) -> list[Any]:
-        # the pool's process handles (private, but the only way to know an exit code or kill a hung worker)
-        live = list(getattr(self.pool, "_processes", None) or {}) if self.pool is not None else []
-        if live:
-            self.procs = list(self.pool._processes.values())  # type: ignore[union-attr]
-        return self.procs
-
     def start(self) -> None:
-        """Start a fresh process and let it import everything (``warming`` until done)."""
-        self.pool = ProcessPoolExecutor(
-            max_workers=1, mp_context=_context(), initializer=_worker_init, initargs=(os.getpid(),)
-        )
-        self.future = self.pool.submit(warm_up, self.plugins)
-        self.procs = []
-        self._procs()
+        """Start a fresh process and let it import everything (``warming`` until it says ready)."""
+        ctx = _context()
+        parent, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid(), self.plugins), daemon=True)
+        self.proc.start()
+        child.close()
+        self.conn = parent
         self.task, self.warming, self.started = None, True, time.monotonic()
 
     def submit(self, task: RunTask) -> None:
-        assert self.pool is not None
-        self.future = self.pool.submit(execute, task)
+        assert self.conn is not None
+        self.conn.send(task)
         self.task, self.warming, self.started = task, False, time.monotonic()
 
     def exit_code(self) -> int | None:
-        for p in self._procs():
-            with contextlib.suppress(Exception):
-                p.join(timeout=1.0)
-                return p.exitcode  # type: ignore[no-any-return]
-        return None
+        if self.proc is None:
+            return None
+        self.proc.join(timeout=1.0)
+        return self.proc.exitcode
 
     def kill(self) -> None:
-        for p in self._procs():
+        if self.proc is not None:
             with contextlib.suppress(Exception):
-                p.kill()
-        if self.pool is not None:
-            with contextlib.suppress(Exception):
-                self.pool.shutdown(wait=False, cancel_futures=True)
-        self.pool, self.future, self.task, self.warming = None, None, None, False
+                self.proc.kill()
+                self.proc.join(timeout=1.0)
+        if self.conn is not None:
+            self.conn.close()
+        self.proc, self.conn, self.task, self.warming = None, None, None, False
 
     def close(self) -> None:
-        if self.pool is not None:
-            self.pool.shutdown(wait=True)
-        self.pool, self.future, self.task = None, None, None
+        """Let the worker exit on its own (then make sure it has)."""
+        if self.conn is not None:
+            with contextlib.suppress(OSError):
+                self.conn.send(None)
+        if self.proc is not None:
+            self.proc.join(timeout=10.0)
+        self.kill()
 
 
 def run_local(
@@ -119,54 +138,52 @@ def run_local(
     plugins = tasks[0].plugins
     slots = [_Slot(plugins) for _ in range(max(1, min(workers, len(tasks))))]
     startup_failures = 0
+
+    def start_failed(why: str) -> None:
+        nonlocal startup_failures
+        startup_failures += 1
+        if startup_failures >= 3:
+            raise MrdError(f"worker processes fail to start: {why}")
+
     try:
-        for s in slots:
-            s.start()
         while queue or any(s.task is not None for s in slots):
             for s in slots:
-                if s.pool is None:
+                if s.proc is None:
                     s.start()
                 elif not s.warming and s.task is None and queue:
                     s.submit(queue.popleft())
-            futures = [s.future for s in slots if s.future is not None]
-            wait(futures, timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+            ready = wait([s.conn for s in slots if s.conn is not None], timeout=POLL_SECONDS)
             now = time.monotonic()
             for s in slots:
-                f = s.future
-                if f is None:
+                if s.conn is None:
                     continue
-                if f.done():
-                    if s.warming:
-                        try:
-                            f.result()
-                            s.warming, s.future = False, None
-                            startup_failures = 0
-                        except BaseException as exc:
-                            s.kill()
-                            startup_failures += 1
-                            if startup_failures >= 3:
-                                raise MrdError(
-                                    f"worker processes fail to start: {type(exc).__name__}: {exc}"
-                                ) from exc
-                        continue
-                    task = s.task
-                    assert task is not None
+                if s.conn in ready:
+                    task, warming = s.task, s.warming
                     try:
-                        row = f.result()
-                    except WriteError:
-                        raise
-                    except BrokenProcessPool:
+                        kind, payload = s.conn.recv()
+                    except (EOFError, OSError):  # the process died
                         code = s.exit_code()
                         s.kill()
-                        row = failed_row(
-                            task, CRASHED, f"the worker process died (exit code {code}) during the run"
-                        )
-                    except Exception as exc:  # e.g. the task or its result could not be pickled
+                        if warming:
+                            start_failed(f"a worker exited with code {code} during its warm-up")
+                        elif task is not None:
+                            why = f"the worker process died (exit code {code}) during the run"
+                            emit(failed_row(task, CRASHED, why))
+                        continue
+                    if kind == "ready":
+                        s.warming, startup_failures = False, 0
+                    elif kind == "failed":
                         s.kill()
-                        row = failed_row(task, ERROR, f"{type(exc).__name__}: {exc}".splitlines()[0][:500])
-                    else:
-                        s.task, s.future = None, None
-                    emit(row)
+                        start_failed(str(payload))
+                    elif kind == "write_error":
+                        raise WriteError(str(payload))
+                    elif kind == "row":
+                        s.task = None
+                        emit(payload)
+                    else:  # "error": the row could not be sent
+                        assert task is not None
+                        s.kill()
+                        emit(failed_row(task, ERROR, str(payload)))
                 elif s.task is not None and now - s.started > s.task.time_limit + hard_grace:
                     task = s.task
                     s.kill()
@@ -179,7 +196,7 @@ def run_local(
                             wall_time_s=now - s.started,
                         )
                     )
-                elif s.warming and now - s.started > 120 + hard_grace:
+                elif s.warming and now - s.started > STARTUP_SECONDS + hard_grace:
                     s.kill()
                     raise MrdError("a worker process did not start within 2 minutes")
     except BaseException:
@@ -188,5 +205,3 @@ def run_local(
         raise
     for s in slots:
         s.close()
-
-
