@@ -17,7 +17,6 @@ Why it is built this way:
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 import re
@@ -42,6 +41,34 @@ from mrd.moves import DIRECTIONS
 from mrd.palette import robot_rgb
 from mrd.planner_base import PATH_CAP
 
+from .arrow_columns import (
+    ARROWS_ORIGINS,
+    ARROWS_VECTORS,
+    BOXES_CENTERS,
+    BOXES_COLORS,
+    BOXES_HALF,
+    BOXES_RADII,
+    LOG_LEVEL,
+    LOG_TEXT,
+    POINTS_POS,
+    SCALARS,
+    SERIES_COLORS,
+    STRIP2,
+    STRIPS,
+    STRIPS_COLORS,
+    TENSOR_DATA,
+    Columns,
+    Comp,
+    cat_ints,
+    centres,
+    floats,
+    ints,
+    rgba,
+    slices,
+    strs,
+    tensors,
+    vec2,
+)
 from .blueprint import make_blueprint
 
 DETAILS: tuple[str, ...] = ("summary", "standard", "full")
@@ -85,197 +112,6 @@ def entity_names(robot_ids: Sequence[str]) -> list[str]:
 def default_recording_id(scenario: str, planner: str) -> str:
     slug = _UNSAFE.sub("-", scenario.replace("/", "-"))
     return f"{slug}-{planner}-{uuid.uuid4().hex[:12]}"
-
-
-# ---------------------------------------------------------------------- Arrow columns, Rerun's layout
-
-VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
-"""Position2D / Vector2D / HalfSize2D: ``fixed_size_list<float32 not null>[2]``."""
-STRIP2 = pa.list_(pa.field("item", VEC2, nullable=False))
-"""LineStrip2D: ``list<fixed_size_list<float32 not null>[2] not null>``."""
-
-
-@dataclass(frozen=True)
-class Comp:
-    """A component as Rerun names it: ``Points2D:positions`` of ``rerun.archetypes.Points2D``, type
-    ``rerun.components.Position2D``. Plain values (like ``AnyValues``) have neither archetype nor type."""
-
-    name: str
-    archetype: str | None = None
-    component_type: str | None = None
-
-    @staticmethod
-    def of(archetype: str, field_name: str, component_type: str) -> Comp:
-        return Comp(
-            f"{archetype}:{field_name}", f"rerun.archetypes.{archetype}", f"rerun.components.{component_type}"
-        )
-
-
-POINTS_POS = Comp.of("Points2D", "positions", "Position2D")
-ARROWS_ORIGINS = Comp.of("Arrows2D", "origins", "Position2D")
-ARROWS_VECTORS = Comp.of("Arrows2D", "vectors", "Vector2D")
-BOXES_CENTERS = Comp.of("Boxes2D", "centers", "Position2D")
-BOXES_HALF = Comp.of("Boxes2D", "half_sizes", "HalfSize2D")
-BOXES_COLORS = Comp.of("Boxes2D", "colors", "Color")
-BOXES_RADII = Comp.of("Boxes2D", "radii", "Radius")
-STRIPS = Comp.of("LineStrips2D", "strips", "LineStrip2D")
-STRIPS_COLORS = Comp.of("LineStrips2D", "colors", "Color")
-SCALARS = Comp.of("Scalars", "scalars", "Scalar")
-SERIES_COLORS = Comp.of("SeriesLines", "colors", "Color")
-LOG_TEXT = Comp.of("TextLog", "text", "Text")
-LOG_LEVEL = Comp.of("TextLog", "level", "TextLogLevel")
-TENSOR_DATA = Comp.of("Tensor", "data", "TensorData")
-
-_INDEX_FIELD = pa.field(
-    "step", pa.int64(), nullable=False, metadata={b"rerun:kind": b"index", b"rerun:index_name": b"step"}
-)
-
-
-def vec2(xy: npt.NDArray[np.float32]) -> pa.Array:
-    """(n, 2) float32 -> Arrow ``VEC2`` array of n instances."""
-    flat = pa.array(np.ascontiguousarray(xy, dtype=np.float32).reshape(-1), type=pa.float32())
-    return pa.FixedSizeListArray.from_arrays(flat, type=VEC2)
-
-
-def centres(
-    xs: Sequence[int] | npt.NDArray[np.int64], ys: Sequence[int] | npt.NDArray[np.int64]
-) -> npt.NDArray[np.float32]:
-    """Cells -> cell-centre coordinates (the centre of pixel (x, y) of the map image), (n, 2) float32."""
-    out = np.empty((len(xs), 2), dtype=np.float32)
-    out[:, 0] = xs
-    out[:, 1] = ys
-    out += np.float32(0.5)
-    return out
-
-
-def rgba(color: tuple[int, ...]) -> int:
-    """Rerun's Color: 0xRRGGBBAA as uint32."""
-    r, g, b, *a = color
-    return (r << 24) | (g << 16) | (b << 8) | (a[0] if a else 255)
-
-
-def ints(values: Sequence[int]) -> pa.Array:
-    return pa.array(np.asarray(values, dtype=np.int64), type=pa.int64())
-
-
-def floats(values: Sequence[float]) -> pa.Array:
-    return pa.array(np.asarray(values, dtype=np.float64), type=pa.float64())
-
-
-def strs(values: Sequence[str]) -> pa.Array:
-    return pa.array(values, type=pa.string())
-
-
-@functools.lru_cache(maxsize=16384)
-def _field(entity: str, comp: Comp, datatype: pa.DataType) -> pa.Field:
-    """The Arrow field of one component column, with Rerun's metadata (cached: the same few hundred
-    columns come back in every flush and every run)."""
-    md = {
-        b"rerun:kind": b"data",
-        b"rerun:entity_path": entity.encode(),
-        b"rerun:component": comp.name.encode(),
-    }
-    if comp.archetype is not None:
-        md[b"rerun:archetype"] = comp.archetype.encode()
-    if comp.component_type is not None:
-        md[b"rerun:component_type"] = comp.component_type.encode()
-    return pa.field(f"{entity}:{comp.name}", datatype, metadata=md)
-
-
-def tensors(values: Sequence[npt.NDArray[np.float32]], dim_names: Sequence[str]) -> pa.Array:
-    """float32 arrays -> Rerun ``TensorData`` (a struct of shape, names and a dense union of buffers).
-
-    Built directly in Arrow: ``rr.Tensor`` costs ~0.5 ms per tensor, 20 robots x 2 fields a step.
-    """
-    datatype: pa.StructType = rr.components.TensorDataBatch._ARROW_DATATYPE
-    k = len(values)
-    ndim = len(dim_names)
-    shape_values = np.asarray([v.shape for v in values], dtype=np.uint64).reshape(-1)
-    step = np.arange(0, ndim * (k + 1), ndim, dtype=np.int32)
-    shape_t, names_t, buffer_t = (datatype.field(j).type for j in range(3))
-    shape = pa.ListArray.from_arrays(pa.array(step), pa.array(shape_values, pa.uint64()), type=shape_t)
-    names = pa.ListArray.from_arrays(pa.array(step), pa.array(list(dim_names) * k, pa.string()), type=names_t)
-    sizes = np.zeros(k + 1, dtype=np.int32)
-    np.cumsum([v.size for v in values], out=sizes[1:])
-    flat = np.concatenate([v.reshape(-1) for v in values]) if k else np.zeros(0, np.float32)
-    children = []
-    f32_code = 0
-    for j, child in enumerate(buffer_t):
-        if child.name == "F32":
-            f32_code = buffer_t.type_codes[j]
-            children.append(
-                pa.ListArray.from_arrays(pa.array(sizes), pa.array(flat, pa.float32()), type=child.type)
-            )
-        else:
-            children.append(pa.array([], type=child.type))
-    type_ids = pa.py_buffer(np.full(k, f32_code, dtype=np.int8).tobytes())
-    offsets = pa.py_buffer(np.arange(k, dtype=np.int32).tobytes())
-    # from_buffers keeps the union's exact type (UnionArray.from_dense drops its children's nullability)
-    buffer = pa.Array.from_buffers(buffer_t, k, [None, type_ids, offsets], children=children)
-    return pa.StructArray.from_arrays([shape, names, buffer], fields=list(datatype))
-
-
-def _cat(lists: Sequence[Sequence[int]]) -> npt.NDArray[np.int64]:
-    return np.fromiter(chain.from_iterable(lists), np.int64, sum(len(v) for v in lists))
-
-
-def _slices(array: pa.Array, sizes: Sequence[int]) -> list[pa.Array]:
-    """Consecutive zero-copy slices of ``array`` with the given lengths."""
-    out, start = [], 0
-    for size in sizes:
-        out.append(array.slice(start, size))
-        start += size
-    return out
-
-
-class Columns:
-    """Components of any number of entities on one ``step`` index (or static), sent in one call.
-
-    A component is ``values`` (all instances, flattened) and row offsets (``offsets(counts)``, where
-    ``counts[k]`` instances belong to row ``k``; default one each). A row with 0 instances is an empty
-    batch, which clears the entity in the viewer at that step.
-    """
-
-    def __init__(self, steps: Sequence[int] | None) -> None:
-        self.static = steps is None
-        self.steps = np.asarray([] if steps is None else steps, dtype=np.int64)
-        self.rows = 1 if steps is None else len(self.steps)
-        self.fields: list[pa.Field] = []
-        self.arrays: list[pa.Array] = []
-
-    def offsets(self, counts: Sequence[int]) -> pa.Array:
-        """Row offsets for ``counts`` instances per row, to share between the components of an entity."""
-        if len(counts) != self.rows:
-            raise ValueError(f"{len(counts)} counts for {self.rows} rows")
-        offsets = np.zeros(self.rows + 1, dtype=np.int32)
-        np.cumsum(np.asarray(counts, dtype=np.int32), out=offsets[1:])
-        return pa.array(offsets, type=pa.int32())
-
-    def add(self, entity: str, comp: Comp, values: pa.Array, offsets: pa.Array | None = None) -> None:
-        """One component: ``values`` = all instances; ``offsets`` from ``offsets()``, default one per row."""
-        if offsets is None:
-            if len(values) != self.rows:
-                raise ValueError(f"{entity}:{comp.name}: {len(values)} values for {self.rows} rows")
-            column = values  # a plain array: Rerun makes each value a one-instance batch
-        else:
-            if len(offsets) != self.rows + 1 or offsets[-1].as_py() != len(values):
-                raise ValueError(f"{entity}:{comp.name}: offsets do not match {len(values)} values")
-            column = pa.ListArray.from_arrays(offsets, values)
-        self.fields.append(_field(entity, comp, column.type))
-        self.arrays.append(column)
-
-    def send(self, rec: rr.RecordingStream) -> None:
-        if not self.arrays or self.rows == 0:
-            return
-        if self.static:
-            batch = pa.RecordBatch.from_arrays(self.arrays, schema=pa.schema(self.fields))
-            rec.send_record_batch(batch, index=None)
-        else:
-            batch = pa.RecordBatch.from_arrays(
-                [pa.array(self.steps, type=pa.int64()), *self.arrays],
-                schema=pa.schema([_INDEX_FIELD, *self.fields]),
-            )
-            rec.send_record_batch(batch)
 
 
 # ---------------------------------------------------------------------- buffers
@@ -776,21 +612,21 @@ class RerunRecorder:
             extra = [0] if final is not None else []  # the empty row at step T
             # one Arrow array per field for all robots, cut into zero-copy slices: ~10x fewer conversions
             n_auv = [len(b.auv_x) for b in robots]
-            auv_x, auv_y = _cat([b.auv_x for b in robots]), _cat([b.auv_y for b in robots])
+            auv_x, auv_y = cat_ints([b.auv_x for b in robots]), cat_ints([b.auv_y for b in robots])
             k = len(auv_x)
-            auv_xy = _slices(vec2(centres(auv_x, auv_y)), n_auv)
-            auv_half = _slices(vec2(np.full((k, 2), 0.5, dtype=np.float32)), n_auv)
-            auv_rgba = _slices(pa.array(np.repeat(np.asarray(self._auv_rgba, np.uint32), n_auv)), n_auv)
-            auv_xi, auv_yi = _slices(pa.array(auv_x), n_auv), _slices(pa.array(auv_y), n_auv)
-            auv_tpl = _slices(strs(list(chain.from_iterable(b.auv_template for b in robots))), n_auv)
-            auv_src = _slices(strs(list(chain.from_iterable(b.auv_source for b in robots))), n_auv)
+            auv_xy = slices(vec2(centres(auv_x, auv_y)), n_auv)
+            auv_half = slices(vec2(np.full((k, 2), 0.5, dtype=np.float32)), n_auv)
+            auv_rgba = slices(pa.array(np.repeat(np.asarray(self._auv_rgba, np.uint32), n_auv)), n_auv)
+            auv_xi, auv_yi = slices(pa.array(auv_x), n_auv), slices(pa.array(auv_y), n_auv)
+            auv_tpl = slices(strs(list(chain.from_iterable(b.auv_template for b in robots))), n_auv)
+            auv_src = slices(strs(list(chain.from_iterable(b.auv_source for b in robots))), n_auv)
             n_pts = [sum(b.path_pts) for b in robots]
             n_strips = [len(b.path_pts) for b in robots]
             # cells -> flat x0, y0, x1, y1, ... in C (a per-cell Python loop costs more than planning)
             cells = chain.from_iterable(chain.from_iterable(chain.from_iterable(b.paths for b in robots)))
             flat = np.fromiter(cells, np.float32, 2 * sum(n_pts)).reshape(-1, 2) + np.float32(0.5)
-            points = _slices(vec2(flat), n_pts)
-            strip_rgba = _slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), n_strips)), n_strips)
+            points = slices(vec2(flat), n_pts)
+            strip_rgba = slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), n_strips)), n_strips)
             for i, (name, b) in enumerate(zip(self._names, robots, strict=True)):
                 auv = schema.robot_entity(name, "auv")
                 counts = at_pos.offsets(b.auv_n + extra)
@@ -818,7 +654,7 @@ class RerunRecorder:
             every = [m] * n
 
             def per_robot(values: list[list[int]] | list[list[float]], dtype: type) -> list[pa.Array]:
-                return _slices(pa.array(np.fromiter(chain.from_iterable(values), dtype, n * m)), every)
+                return slices(pa.array(np.fromiter(chain.from_iterable(values), dtype, n * m)), every)
 
             fx, fy = (
                 per_robot([b.mv_fx for b in robots], np.int64),
@@ -829,8 +665,8 @@ class RerunRecorder:
                 per_robot([b.mv_ty for b in robots], np.int64),
             )
             head = per_robot([b.mv_heading for b in robots], np.int64)
-            action = _slices(strs(list(chain.from_iterable(b.mv_action for b in robots))), every)
-            reason = _slices(strs(list(chain.from_iterable(b.mv_reason for b in robots))), every)
+            action = slices(strs(list(chain.from_iterable(b.mv_action for b in robots))), every)
+            reason = slices(strs(list(chain.from_iterable(b.mv_reason for b in robots))), every)
             for i, name in enumerate(self._names):
                 mv = schema.robot_entity(name, "move")
                 at_move.add(mv, Comp("from_x"), fx[i])
@@ -843,7 +679,7 @@ class RerunRecorder:
             if standard:
                 expansions = per_robot([b.expansions for b in robots], np.float64)
                 replan = per_robot([b.replan_us for b in robots], np.float64)
-                colors = _slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), m)), every)
+                colors = slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), m)), every)
                 for i, name in enumerate(self._names):
                     for metric, values in (("expansions", expansions[i]), ("replan_us", replan[i])):
                         at_move.add(schema.metric_entity(name, metric), SCALARS, values)
