@@ -41,8 +41,9 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
     )
     expansions = [f"+ /metrics/{rid}/expansions" for rid in robot_paths]
     replan = [f"+ /metrics/{rid}/replan_us" for rid in robot_paths]
+    legend = rrb.TextDocumentView(name="Legend", origin=schema.LEGEND)
     if detail == "summary":
-        root: rrb.Container | rrb.View = grid
+        root: rrb.Container | rrb.View = rrb.Horizontal(grid, legend, column_shares=[4, 1])
     else:
         side = rrb.Vertical(
             rrb.TimeSeriesView(
@@ -56,7 +57,8 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
                 contents=replan,
             ),
             rrb.TextLogView(name="Conflicts", origin=schema.LOG),
-            row_shares=[1, 1, 1],
+            legend,
+            row_shares=[1, 1, 1, 1],
         )
         root = rrb.Horizontal(grid, side, column_shares=[3, 2])
     return rrb.Blueprint(

@@ -47,6 +47,7 @@ from .arrow_columns import (
     BOXES_CENTERS,
     BOXES_COLORS,
     BOXES_HALF,
+    BOXES_LABELS,
     BOXES_RADII,
     LOG_LEVEL,
     LOG_TEXT,
@@ -93,6 +94,28 @@ MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (2, "hidden obstacle", (170, 150, 215)),
 )
 SENSED_COLOR = (0, 0, 0)
+CONFLICT_COLOR = (230, 40, 40)
+"""Outline of a robot that got AUVs this step (a conflict marker)."""
+ESCAPE_COLOR = (250, 170, 0)
+"""Outline of a robot that the escape layer moves this step."""
+LABEL_ROBOTS = 16
+"""Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
+on 2-pixel discs hide the map)."""
+LEGEND_TEXT = """\
+**Map**: light cells free, dark cells obstacles, lavender cells obstacles that are hidden until sensed;
+black outlines are the cells sensed so far.
+
+**Robots**: a disc in the robot's colour (R1 red, R2 green, R3 blue, R4 orange, then 60 more), its
+heading arrow, its goal as a small dot, its planned path as a line.
+
+**AUVs**: translucent squares in a robot's colour are cells blocked *for that robot* this step
+(artificial untraversable vertices, docs/auv-templates.md).
+
+**Markers**: a red outline is a robot that got AUVs from a conflict this step (the label names the rule),
+an amber one a robot that the escape layer moves.
+
+Select a robot in the blueprint panel (`/robots/<id>`) to see its path, AUVs, moves and D* Lite keys.
+"""
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]")
 
 
@@ -174,6 +197,12 @@ class _RunRows:
     log_steps: list[int] = field(default_factory=list)
     log_text: list[str] = field(default_factory=list)
     log_level: list[str] = field(default_factory=list)
+    mark_steps: list[int] = field(default_factory=list)
+    mark_n: list[int] = field(default_factory=list)
+    mark_x: list[int] = field(default_factory=list)
+    mark_y: list[int] = field(default_factory=list)
+    mark_label: list[str] = field(default_factory=list)
+    mark_rgba: list[int] = field(default_factory=list)
 
     def clear(self) -> None:
         for name in self.__dataclass_fields__:
@@ -297,6 +326,7 @@ class RerunRecorder:
         self._last_headings: list[int] = [0] * n
         self._sensed: set[Cell] = set()
         self._stopped: set[int] = set()
+        self._marked = False
         self._run = _RunRows()
         self._robots = [_RobotRows() for _ in range(n)]
         self._field_rows: dict[tuple[int, str], tuple[list[int], list[npt.NDArray[np.float32]]]] = {}
@@ -374,6 +404,7 @@ class RerunRecorder:
         self._last_headings = [_heading_after(rs) for rs in robots]
         if standard:
             self._buffer_events(t, record)
+            self._buffer_markers(t, record)
         if record.conflicts:
             self._buffer_conflicts(t, record)
         if record.escapes:
@@ -392,6 +423,9 @@ class RerunRecorder:
         if self._standard:
             self._log(end.steps, f"run end: {end.status} after {end.steps} steps, "
                       f"{sum(end.reached)}/{self._n} robots at their goals", "INFO")  # fmt: skip
+        if self._marked:  # clear the last markers at step T
+            self._run.mark_steps.append(end.steps)
+            self._run.mark_n.append(0)
         self._flush(final=(end.steps, list(end.final_positions)))
         self._flush_fields()
         rec.send_property(
@@ -440,7 +474,13 @@ class RerunRecorder:
         class_ids = np.arange(n, dtype=np.uint16)
         rec.log(
             schema.ROBOTS,
-            rr.Points2D.from_fields(class_ids=class_ids, labels=self._ids, radii=0.35, draw_order=30.0),
+            rr.Points2D.from_fields(
+                class_ids=class_ids,
+                labels=self._ids,
+                radii=0.35,
+                draw_order=30.0,
+                show_labels=n <= LABEL_ROBOTS,
+            ),
             static=True,
         )
         rec.log(
@@ -454,8 +494,14 @@ class RerunRecorder:
             ),
             static=True,
         )
+        rec.log(schema.LEGEND, rr.TextDocument(LEGEND_TEXT, media_type="text/markdown"), static=True)
         if not self._standard:
             return
+        rec.log(
+            schema.MARKERS,
+            rr.Boxes2D.from_fields(radii=0.08, show_labels=True, draw_order=35.0),
+            static=True,
+        )
         rec.log(
             schema.HEADINGS,
             rr.Arrows2D.from_fields(class_ids=class_ids, show_labels=False, draw_order=31.0),
@@ -516,6 +562,30 @@ class RerunRecorder:
             run.sensed_n.append(len(known))
             run.sensed_x.extend(cell[0] for cell in known)
             run.sensed_y.extend(cell[1] for cell in known)
+
+    def _buffer_markers(self, t: int, record: StepRecord) -> None:
+        """Outlines on the map: robots that got AUVs from a conflict (red) or that the escape layer moves
+        (amber) this step. A step without any after one with some gets an empty row, which clears them."""
+        run, ids, pos = self._run, self._ids, [rs.position for rs in record.robots]
+        marks: dict[int, tuple[str, int]] = {}
+        for ev in record.escapes:
+            if ev.action in ("start", "replan", "guard"):
+                for r in ev.group:
+                    marks[r] = (f"escape ({ev.action})", rgba(ESCAPE_COLOR))
+        for c in record.conflicts:
+            text = f"{c.kind}: {ids[c.higher]} > {ids[c.lower]}"
+            old = marks.get(c.target)
+            marks[c.target] = (f"{old[0]}; {text}" if old else text, rgba(CONFLICT_COLOR))
+        if not marks and not self._marked:
+            return
+        run.mark_steps.append(t)
+        run.mark_n.append(len(marks))
+        for r, (label, color) in sorted(marks.items()):
+            run.mark_x.append(pos[r][0])
+            run.mark_y.append(pos[r][1])
+            run.mark_label.append(label)
+            run.mark_rgba.append(color)
+        self._marked = bool(marks)
 
     def _buffer_conflicts(self, t: int, record: StepRecord) -> None:
         """Conflict events are kept at every detail level (they are small, and half of what analysis
@@ -742,6 +812,16 @@ class RerunRecorder:
             cols.add(sensed, BOXES_HALF, vec2(np.full((k, 2), 0.4, dtype=np.float32)), counts)
             cols.add(sensed, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
             cols.add(sensed, BOXES_COLORS, pa.array([rgba(SENSED_COLOR)] * k, pa.uint32()), counts)
+            cols.send(rec)
+        if run.mark_steps:
+            cols = Columns(run.mark_steps)
+            k = len(run.mark_x)
+            counts = cols.offsets(run.mark_n)
+            markers = schema.MARKERS
+            cols.add(markers, BOXES_CENTERS, vec2(centres(run.mark_x, run.mark_y)), counts)
+            cols.add(markers, BOXES_HALF, vec2(np.full((k, 2), 0.5, dtype=np.float32)), counts)
+            cols.add(markers, BOXES_COLORS, pa.array(run.mark_rgba, pa.uint32()), counts)
+            cols.add(markers, BOXES_LABELS, strs(run.mark_label), counts)
             cols.send(rec)
         if run.log_steps:
             cols = Columns(run.log_steps)

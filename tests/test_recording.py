@@ -537,3 +537,32 @@ def test_sigint_leaves_no_recording(tmp_path: Path) -> None:
     assert proc.returncode == 130, (out, err)
     assert err.strip() == "interrupted: no recording written"
     assert os.listdir(tmp_path) == []
+
+
+def test_markers_outline_the_robots_of_each_steps_conflicts_and_escapes(tmp_path: Path) -> None:
+    """Recomputed from the planner's events: red outlines on the targets of the step's conflicts, amber on
+    an escape group; a step without any after one with some clears them; nothing at step T."""
+    for scene in ("paper/crowding-fig38", "deadlock/door-1"):
+        path = tmp_path / "m.rrd"
+        res = record(scene, path)
+        want: dict[int, set[tuple[int, int]]] = {}
+        for s in res.steps:
+            robots = {c.target for c in s.conflicts}
+            robots |= {r for e in s.escapes if e.action in ("start", "replan", "guard") for r in e.group}
+            want[s.step] = {s.robots[r].position for r in robots}
+        got = {r["step"]: {cell_of(c) for c in r["Boxes2D:centers"]} for r in rows(path, "/world/markers")}
+        assert any(want.values())
+        for t, cells in want.items():
+            if cells or got.get(t):
+                assert got[t] == cells, (scene, t)
+        assert not got.get(res.end.steps)
+    assert "AUV" in static_values(path, "/legend")["TextDocument:text"][0]
+
+
+def test_robot_labels_are_drawn_only_for_a_few_robots(tmp_path: Path) -> None:
+    few = tmp_path / "few.rrd"
+    record("paper/crowding-fig38", few)
+    assert static_values(few, "/world/robots")["Points2D:show_labels"] == [True]
+    many = tmp_path / "many.rrd"
+    record("deadlock/room-8x8-20", many)
+    assert static_values(many, "/world/robots")["Points2D:show_labels"] == [False]
