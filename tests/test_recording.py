@@ -233,7 +233,7 @@ def test_blueprint_is_embedded(demo: tuple[Path, RunResult]) -> None:
         if "ViewBlueprint:class_identifier" in d:
             views[d["ViewBlueprint:display_name"][0][0]] = d["ViewBlueprint:class_identifier"][0][0]
     assert views == {"Grid": "2D", "Expansions per step": "TimeSeries", "Replan time (µs)": "TimeSeries",
-                     "Conflicts": "TextLog"}  # fmt: skip
+                     "Conflicts": "TextLog", "Legend": "TextDocument"}  # fmt: skip
 
 
 def archetype_fields(path: Path) -> dict[str, tuple[str, str, str]]:
