@@ -18,6 +18,10 @@ PATH_RADIUS = 0.05
 """Half the width of a planned-path line, in cells."""
 PLAYBACK_FPS = 4.0
 """Steps per second when the viewer opens: slow enough to follow each robot's move."""
+LEGEND_ROBOTS = 16
+"""Time-series legends are shown up to this many robots (beyond, they list a few and hide the plot)."""
+FIELD_VIEWS = 8
+"""At full detail, g and rhs views (one tab each) for the first this many robots."""
 
 
 def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[str]) -> rrb.Blueprint:
@@ -41,6 +45,12 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
     )
     expansions = [f"+ /metrics/{rid}/expansions" for rid in robot_paths]
     replan = [f"+ /metrics/{rid}/replan_us" for rid in robot_paths]
+    # step 0 holds every robot's initial plan (thousands of expansions on a big map): the per-step plots
+    # start at step 1, so that later replans are not flattened by it
+    after_initial = rrb.VisibleTimeRange(
+        "step", start=rrb.TimeRangeBoundary.absolute(seq=1), end=rrb.TimeRangeBoundary.infinite()
+    )
+    plot_legend = rrb.PlotLegend(visible=len(robot_paths) <= LEGEND_ROBOTS)
     legend = rrb.TextDocumentView(name="Legend", origin=schema.LEGEND)
     if detail == "summary":
         root: rrb.Container | rrb.View = rrb.Horizontal(grid, legend, column_shares=[4, 1])
@@ -50,16 +60,27 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
                 name="Expansions per step",
                 origin=schema.METRICS,
                 contents=expansions,
+                time_ranges=[after_initial],
+                plot_legend=plot_legend,
             ),
             rrb.TimeSeriesView(
                 name="Replan time (µs)",
                 origin=schema.METRICS,
                 contents=replan,
+                time_ranges=[after_initial],
+                plot_legend=plot_legend,
             ),
             rrb.TextLogView(name="Conflicts", origin=schema.LOG),
             legend,
             row_shares=[1, 1, 1, 1],
         )
+        if detail == "full":  # the g/rhs fields: a tab per robot and field
+            tabs = [
+                rrb.TensorView(name=f"{part} {rid}", origin=schema.robot_entity(rid, part))
+                for rid in robot_paths[:FIELD_VIEWS]
+                for part in ("g", "rhs")
+            ]
+            side = rrb.Vertical(side, rrb.Tabs(*tabs, name="D* Lite fields"), row_shares=[3, 1])
         root = rrb.Horizontal(grid, side, column_shares=[3, 2])
     return rrb.Blueprint(
         root,

@@ -341,7 +341,8 @@ class RerunRecorder:
         self._rec = rec
         rec.set_log_time_enabled(False)
         self._stream = rr.binary_stream(recording=rec)
-        _send_default_blueprint(rec, make_blueprint(width, height, self.detail, self._names))
+        layout = "standard" if self.detail == "full" and not self._fields else self.detail  # no fields
+        _send_default_blueprint(rec, make_blueprint(width, height, layout, self._names))
         rec.send_recording_name(f"{start.scenario} · {start.planner} · seed {start.seed}")
         rec.send_property(
             schema.PROPERTY_GROUP,

@@ -568,3 +568,16 @@ def test_robot_labels_are_drawn_only_for_a_few_robots(tmp_path: Path) -> None:
     many = tmp_path / "many.rrd"
     record("deadlock/room-8x8-20", many)
     assert static_values(many, "/world/robots")["Points2D:show_labels"] == [False]
+
+
+def test_full_detail_layout_has_g_and_rhs_views(tmp_path: Path) -> None:
+    path = tmp_path / "full.rrd"
+    record("paper/demo", path, detail="full")
+    reader = rr.chunk.RrdReader(path)
+    (bp,) = reader.blueprints()
+    names = set()
+    for chunk in reader.stream(store=bp).to_chunks():
+        d = chunk.to_record_batch().to_pydict()
+        if "ViewBlueprint:class_identifier" in d:
+            names.add((d["ViewBlueprint:display_name"][0][0], d["ViewBlueprint:class_identifier"][0][0]))
+    assert {("g R1", "Tensor"), ("rhs R1", "Tensor"), ("Grid", "2D")} <= names
