@@ -500,7 +500,8 @@ class RerunRecorder:
             return
         rec.log(
             schema.MARKERS,
-            rr.Boxes2D.from_fields(radii=0.08, show_labels=True, draw_order=35.0),
+            # labelled on the map only for a few robots: at 50 the labels cover the robots (hover shows them)
+            rr.Boxes2D.from_fields(radii=0.08, show_labels=n <= LABEL_ROBOTS, draw_order=35.0),
             static=True,
         )
         rec.log(

@@ -1,0 +1,118 @@
+"""The recordings as the real Rerun viewer draws them (headless, software Vulkan; tools/viewer_screenshot.py).
+
+Asserted on the pictures: the map is drawn (obstacle cells dark, the map's extent found from its free
+cells), and at the start, the middle and the end of a run every robot's own colour is present on its
+cell, for the demo and for a 50-robot run. Without a Vulkan driver the tests skip, except under CI, where
+.ci/run installs Mesa's and a missing driver is a failure.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mrd.recorders import RerunRecorder, record_run
+
+from mrd import palette
+from mrd.scenario import load_scenario, read_scenario
+from mrd.simulate import RunResult, run
+from tools.viewer_screenshot import render
+
+HAS_VULKAN = bool(glob.glob("/usr/share/vulkan/icd.d/*.json") or glob.glob("/etc/vulkan/icd.d/*.json"))
+needs_viewer = pytest.mark.skipif(
+    not HAS_VULKAN and not os.environ.get("CI"),
+    reason="needs a Vulkan driver (apt-get install mesa-vulkan-drivers)",
+)
+FREE_RGB = np.array([235, 235, 235])
+OBSTACLE_RGB = np.array([40, 40, 40])
+
+
+def _image(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB"), dtype=np.int64)
+
+
+def _map_frame(img: np.ndarray, width: int, height: int) -> tuple[float, float, float]:
+    """(x0, y0, pixels per cell) of the map in the picture, from the extent of its free-cell colour."""
+    free = np.all(np.abs(img - FREE_RGB) <= 6, axis=2)
+    ys, xs = np.nonzero(free)
+    assert len(xs) > 100, "no map drawn"
+    x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1
+    scale = min((x1 - x0) / width, (y1 - y0) / height)
+    return float(x0), float(y0), float(scale)
+
+
+def _has_colour_at(img: np.ndarray, frame: tuple[float, float, float], cell: tuple[int, int],
+                   rgb: tuple[int, int, int]) -> bool:  # fmt: skip
+    x0, y0, s = frame
+    cx, cy = x0 + (cell[0] + 0.5) * s, y0 + (cell[1] + 0.5) * s
+    r = max(2, int(0.25 * s))
+    patch = img[int(cy) - r : int(cy) + r + 1, int(cx) - r : int(cx) + r + 1]
+    # the viewer shades the discs: accept the robot's colour up to a moderate distance
+    return bool((np.abs(patch - np.array(rgb)).sum(axis=2) <= 90).any())
+
+
+def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
+    truth = res.start.truth
+    h, w = truth.shape
+    T = res.end.steps
+    steps = [0, T // 2, T]
+    shots = render(rrd, steps, tmp_path / "shots")
+    positions = {0: list(res.start.starts)}
+    for s in res.steps:
+        positions[s.step + 1] = [rs.next_position for rs in s.robots]
+    for t, shot in zip(steps, shots, strict=True):
+        img = _image(shot)
+        frame = _map_frame(img, w, h)
+        obstacles = list(zip(*np.nonzero(truth == 1), strict=True))
+        if obstacles:
+            oy, ox = obstacles[len(obstacles) // 2]
+            x0, y0, s = frame
+            px = img[int(y0 + (oy + 0.5) * s), int(x0 + (ox + 0.5) * s)]
+            assert np.abs(px - OBSTACLE_RGB).sum() <= 60 or any(
+                tuple(p) == (int(ox), int(oy)) for p in positions[t]
+            ), (t, px)
+        missing = [
+            res.start.robot_ids[i]
+            for i, cell in enumerate(positions[t])
+            if not _has_colour_at(img, frame, cell, palette.robot_rgb(i))
+        ]
+        assert not missing, f"step {t}: robots not drawn in their colour at their cell: {missing} ({shot})"
+
+
+@needs_viewer
+def test_the_demo_as_the_viewer_draws_it(tmp_path: Path) -> None:
+    sc = load_scenario("paper/demo")
+    rrd = tmp_path / "demo.rrd"
+    record_run(iter(_events(sc)), RerunRecorder(rrd))
+    _check_run(tmp_path, run(sc), rrd)
+
+
+@needs_viewer
+def test_fifty_robots_are_each_drawn_in_their_own_colour(tmp_path: Path) -> None:
+    rng = random.Random(7)
+    size = 16
+    cells = [(x, y) for y in range(size) for x in range(size) if not (x % 5 == 2 and y % 5 == 2)]
+    starts, goals = rng.sample(cells, 50), rng.sample(cells, 50)
+    rows = ["".join("@" if (x % 5 == 2 and y % 5 == 2) else "." for x in range(size)) for y in range(size)]
+    robots = "\n".join(
+        f'[[robots]]\nid = "R{i + 1}"\nstart = [{s[0]}, {s[1]}]\ngoal = [{g[0]}, {g[1]}]\n'
+        for i, (s, g) in enumerate(zip(starts, goals, strict=True))
+    )
+    toml = tmp_path / "fifty.toml"
+    toml.write_text(f'name = "fifty"\nmax_steps = 80\n[map]\nrows = {rows!r}\n'.replace("'", '"') + robots)
+    sc = read_scenario(toml)
+    rrd = tmp_path / "fifty.rrd"
+    record_run(iter(_events(sc)), RerunRecorder(rrd))
+    _check_run(tmp_path, run(sc), rrd)
+
+
+def _events(sc: object) -> list[object]:
+    from mrd.simulate import iter_run
+
+    return list(iter_run(sc, "mrdstar"))  # type: ignore[arg-type]
