@@ -209,6 +209,16 @@ class _RunRows:
             getattr(self, name).clear()
 
 
+def _cell_boxes(
+    cols: Columns, entity: str, xs: Sequence[int], ys: Sequence[int], half: float, per_row: Sequence[int]
+) -> pa.Array:
+    """Boxes of half-size ``half`` centred on cells (``per_row[k]`` of them at row ``k``); the offsets."""
+    counts = cols.offsets(per_row)
+    cols.add(entity, BOXES_CENTERS, vec2(centres(xs, ys)), counts)
+    cols.add(entity, BOXES_HALF, vec2(np.full((len(xs), 2), half, dtype=np.float32)), counts)
+    return counts
+
+
 def _heading_after(rs: RobotStep) -> int:
     """The heading at the next step: the direction of this step's move, unchanged if it stayed."""
     d = (rs.next_position[0] - rs.position[0], rs.next_position[1] - rs.position[1])
@@ -808,22 +818,15 @@ class RerunRecorder:
         if run.sensed_steps:
             cols = Columns(run.sensed_steps)
             k = len(run.sensed_x)
-            counts = cols.offsets(run.sensed_n)
-            sensed = schema.SENSED
-            cols.add(sensed, BOXES_CENTERS, vec2(centres(run.sensed_x, run.sensed_y)), counts)
-            cols.add(sensed, BOXES_HALF, vec2(np.full((k, 2), 0.4, dtype=np.float32)), counts)
-            cols.add(sensed, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
-            cols.add(sensed, BOXES_COLORS, pa.array([rgba(SENSED_COLOR)] * k, pa.uint32()), counts)
+            counts = _cell_boxes(cols, schema.SENSED, run.sensed_x, run.sensed_y, 0.4, run.sensed_n)
+            cols.add(schema.SENSED, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
+            cols.add(schema.SENSED, BOXES_COLORS, pa.array([rgba(SENSED_COLOR)] * k, pa.uint32()), counts)
             cols.send(rec)
         if run.mark_steps:
             cols = Columns(run.mark_steps)
-            k = len(run.mark_x)
-            counts = cols.offsets(run.mark_n)
-            markers = schema.MARKERS
-            cols.add(markers, BOXES_CENTERS, vec2(centres(run.mark_x, run.mark_y)), counts)
-            cols.add(markers, BOXES_HALF, vec2(np.full((k, 2), 0.5, dtype=np.float32)), counts)
-            cols.add(markers, BOXES_COLORS, pa.array(run.mark_rgba, pa.uint32()), counts)
-            cols.add(markers, BOXES_LABELS, strs(run.mark_label), counts)
+            counts = _cell_boxes(cols, schema.MARKERS, run.mark_x, run.mark_y, 0.5, run.mark_n)
+            cols.add(schema.MARKERS, BOXES_COLORS, pa.array(run.mark_rgba, pa.uint32()), counts)
+            cols.add(schema.MARKERS, BOXES_LABELS, strs(run.mark_label), counts)
             cols.send(rec)
         if run.log_steps:
             cols = Columns(run.log_steps)
