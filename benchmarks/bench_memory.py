@@ -39,7 +39,7 @@ def child(variant: str, runs: int, warmup: int, scenario: str) -> dict[str, floa
     from mrd.recorders.base import NullRecorder, record_run
     from mrd.recorders.rerun_recorder import RerunRecorder
 
-    from mrd.scenario import load_scenario
+    from mrd.scenario_files import load_scenario
     from mrd.simulate import iter_run
 
     if variant == "public-blueprint":

@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mrd.scenario import RobotSpec, Scenario, movingai_scenario
+from mrd.scenario import RobotSpec, Scenario
+from mrd.scenario_files import movingai_scenario
 from mrd.simulate import run
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"

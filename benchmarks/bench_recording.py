@@ -35,7 +35,8 @@ import rerun as rr
 from mrd.recorders import NullRecorder, Recorder, RerunRecorder, record_run
 from mrd.recorders.rerun_recorder import records_plans
 
-from mrd.scenario import Scenario, movingai_scenario
+from mrd.scenario import Scenario
+from mrd.scenario_files import movingai_scenario
 from mrd.simulate import iter_run
 
 MOVINGAI = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "movingai"

@@ -32,7 +32,7 @@ PLANNERS = ("mrdstar", "mrdstar-no-escape", "mrdstar-paper", "naive", "pymapf-pi
 
 
 def one(job: tuple[str, str, int, str, str, int]) -> dict[str, Any]:
-    from mrd.scenario import movingai_scenario
+    from mrd.scenario_files import movingai_scenario
     from mrd.simulate import run
     from mrd.validate import validate
 

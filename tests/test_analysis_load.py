@@ -23,7 +23,7 @@ from mrd.recorders.rerun_recorder import RerunRecorder
 from typer.testing import CliRunner
 
 from mrd.cli import _register, app
-from mrd.scenario import load_scenario
+from mrd.scenario_files import load_scenario
 from mrd.simulate import RunResult, run
 from mrd.validate import VIOLATION_KINDS, validate
 

@@ -25,7 +25,7 @@ from mrd.batch.results import ERROR, OK, TIMING_COLUMNS, load_results, result_pa
 from mrd.batch.runner import run_batch
 from mrd.batch.spec import SpecError, load_spec
 from mrd.errors import MrdError
-from mrd.scenario import load_scenario, movingai_scenario
+from mrd.scenario_files import load_scenario, movingai_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 MOVINGAI = REPO.parent / "shared" / "benchmarks" / "movingai"
@@ -216,7 +216,7 @@ def test_run_ids_are_stable_and_depend_on_every_input() -> None:
     assert a not in others and len(others) == 5
     # it does not depend on the process (no hash(), no dict order)
     code = (
-        "from mrd.batch.plan import run_id; from mrd.scenario import load_scenario; "
+        "from mrd.batch.plan import run_id; from mrd.scenario_files import load_scenario; "
         "print(run_id(load_scenario('paper/cst1-ne'), 'mrdstar'))"
     )
     out = subprocess.run(

@@ -11,7 +11,7 @@ from pathlib import Path
 from mrd.recorders.base import record_run
 from mrd.recorders.rerun_recorder import RerunRecorder
 
-from mrd.scenario import load_scenario
+from mrd.scenario_files import load_scenario
 from mrd.simulate import iter_run, run
 
 

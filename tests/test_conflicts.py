@@ -57,7 +57,7 @@ def test_auv_templates_hand_computed() -> None:
 def test_new_cells_counts_only_cells_that_were_not_auvs_yet() -> None:
     """Independent count: a conflict's new cells are its cells minus those that earlier conflicts of the
     same step already gave the same target (AUVs are cleared between steps)."""
-    from mrd.scenario import list_scenarios, load_scenario
+    from mrd.scenario_files import list_scenarios, load_scenario
     from mrd.simulate import run
 
     total = partial = 0

@@ -12,7 +12,8 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from mrd.scenario import RobotSpec, Scenario, list_scenarios, load_scenario
+from mrd.scenario import RobotSpec, Scenario
+from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import run
 from mrd.validate import validate
 from tests.joint_oracle import shortest_makespan

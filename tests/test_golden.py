@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from mrd.scenario import Scenario, list_scenarios, load_scenario, movingai_scenario
+from mrd.scenario import Scenario
+from mrd.scenario_files import list_scenarios, load_scenario, movingai_scenario
 from mrd.simulate import run
 
 GOLDEN = Path(__file__).parent / "golden" / "runs.json"

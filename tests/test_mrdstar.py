@@ -11,7 +11,8 @@ import pytest
 
 from mrd.moves import DIRECTION_NAMES, direction_of
 from mrd.mrdstar import MRDStarLite
-from mrd.scenario import RobotSpec, Scenario, list_scenarios, load_scenario, movingai_scenario
+from mrd.scenario import RobotSpec, Scenario
+from mrd.scenario_files import list_scenarios, load_scenario, movingai_scenario
 from mrd.simulate import PLANNERS, run
 from mrd.validate import validate
 from tests.oracle import dijkstra_cost

@@ -19,7 +19,8 @@ import pytest
 from mrd.errors import MrdError
 from mrd.events import ROBOT_ACTIONS
 from mrd.moves import direction_of
-from mrd.scenario import Scenario, load_scenario, movingai_scenario, parse_scenario
+from mrd.scenario import Scenario
+from mrd.scenario_files import load_scenario, movingai_scenario, parse_scenario
 from mrd.simulate import PLANNERS, RunResult, run
 from mrd.validate import validate
 from tests.oracle import dijkstra_cost
@@ -74,7 +75,7 @@ def test_mrd_imports_without_pymapf_and_names_the_extra() -> None:
         "import mrd.simulate, mrd.cli\n"
         "assert 'mrd.peers' not in sys.modules, 'mrd.peers imported eagerly'\n"
         "from mrd.errors import MrdError\n"
-        "from mrd.scenario import load_scenario\n"
+        "from mrd.scenario_files import load_scenario\n"
         "try:\n"
         "    mrd.simulate.run(load_scenario('paper/cst3-n'), 'pymapf-lacam')\n"
         "except MrdError as e:\n"

@@ -24,7 +24,7 @@ from mrd.recorders.base import Event
 from typer.testing import CliRunner
 
 from mrd.events import AuvCell, ConflictEvent, DStarKeys, RobotStep, RunEnd, RunStart, StepRecord
-from mrd.scenario import list_scenarios, load_scenario
+from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import RunResult, iter_run
 
 # ---------------------------------------------------------------- reading helpers (RrdReader only)

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from mrd.errors import MrdError, ScenarioError
-from mrd.scenario import TRUTH_HIDDEN, TRUTH_KNOWN, load_scenario, read_scenario
+from mrd.scenario import TRUTH_HIDDEN, TRUTH_KNOWN
+from mrd.scenario_files import load_scenario, read_scenario
 
 GOOD = """
 name = "t"
@@ -73,7 +74,7 @@ def test_missing_robots(tmp_path: Path) -> None:
 
 
 def test_every_builtin_scenario_loads() -> None:
-    from mrd.scenario import list_scenarios
+    from mrd.scenario_files import list_scenarios
 
     names = list_scenarios()
     assert names and all(not n.startswith("batches/") for n in names)

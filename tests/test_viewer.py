@@ -18,7 +18,7 @@ import pytest
 from mrd.recorders import RerunRecorder, record_run
 
 from mrd import palette
-from mrd.scenario import load_scenario, read_scenario
+from mrd.scenario_files import load_scenario, read_scenario
 from mrd.simulate import RunResult, run
 from tools.viewer_screenshot import render
 

@@ -17,7 +17,8 @@ from mrd.batch.results import RUNS_DIR
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError
 from mrd.errors import MrdError
 from mrd.inputs import read_input_text
-from mrd.scenario import Scenario, read_toml, setting_overrides, with_settings
+from mrd.scenario import Scenario, setting_overrides, with_settings
+from mrd.scenario_files import read_toml
 
 
 # ---- runs ----------------------------------------------------------------------------------------------
@@ -77,7 +78,7 @@ def _map_name_of(path: Path, default: str) -> str:
 def scenarios_of(spec: BatchSpec) -> Iterator[tuple[Scenario, str, str]]:
     """(scenario with the spec's shared settings applied, source label, map name), seeds not yet applied."""
     from mrd.builtin import datasets_root
-    from mrd.scenario import load_scenario, movingai_scenario, read_scenario
+    from mrd.scenario_files import load_scenario, movingai_scenario, read_scenario
 
     src = str(spec.path)
     shared = setting_overrides(spec.cost, spec.corner_cutting, spec.sensing_radius, spec.max_steps)

@@ -26,7 +26,7 @@ from typing import Any, Literal
 from mrd.builtin import datasets_root
 from mrd.errors import MrdError
 from mrd.inputs import read_input_text
-from mrd.scenario import read_toml
+from mrd.scenario_files import read_toml
 
 Detail = Literal["none", "summary", "standard", "full"]
 DETAILS: tuple[str, ...] = ("none", "summary", "standard", "full")
@@ -300,7 +300,7 @@ def _expand_path(raw: str, src: str, key: str, base: Path) -> Path:
 
 
 def _source(entry: Any, key: str, src: str, base: Path) -> Source:
-    from mrd.scenario import list_scenarios
+    from mrd.scenario_files import list_scenarios
 
     if isinstance(entry, str):
         entry = {"file": entry} if entry.endswith(".toml") else {"builtin": entry}

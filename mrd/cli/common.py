@@ -9,15 +9,8 @@ from typing import Annotated
 import typer
 
 from mrd.errors import MrdError
-from mrd.scenario import (
-    DEFAULT_MAX_STEPS,
-    DEFAULT_SENSING_RADIUS,
-    Scenario,
-    list_scenarios,
-    load_scenario,
-    setting_overrides,
-    with_settings,
-)
+from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, setting_overrides, with_settings
+from mrd.scenario_files import list_scenarios, load_scenario
 
 
 class Cost(StrEnum):
@@ -128,7 +121,7 @@ def movingai_from_options(
     Defaults for MovingAI input: unit cost, no corner cutting (the benchmark's rule), sensing radius 3,
     500 steps.
     """
-    from mrd.scenario import movingai_scenario
+    from mrd.scenario_files import movingai_scenario
 
     given = [x is not None for x in (map_path, scen_path, agents)]
     if not any(given):

@@ -27,7 +27,7 @@ from mrd.cli.common import (
 )
 from mrd.errors import MrdError
 from mrd.events import ESCAPE_ACTIONS
-from mrd.scenario import list_scenarios, load_scenario
+from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import RunResult, run
 from mrd.validate import validate
 
