@@ -24,7 +24,7 @@ that simply stand still. Definitions and defaults are in docs/analysis.md; in sh
 
 from __future__ import annotations
 
-import itertools
+import functools
 import math
 from collections.abc import Mapping
 from typing import Literal
@@ -59,10 +59,21 @@ COLUMNS = [
 
 
 def _frame(rows: list[dict[str, object]]) -> pd.DataFrame:
-    df = pd.DataFrame(rows, columns=COLUMNS)
+    if not rows:
+        return _empty_frame().copy()
+    return _typed(pd.DataFrame(rows, columns=COLUMNS))
+
+
+def _typed(df: pd.DataFrame) -> pd.DataFrame:
     for c in (n.STEP, n.PERIOD, n.DURATION, n.CELL_X, n.CELL_Y, n.VISITS):
         df[c] = df[c].astype("Int64")
     return df
+
+
+@functools.cache
+def _empty_frame() -> pd.DataFrame:
+    """No episodes (most detector calls on one run): built once, handed out as copies."""
+    return _typed(pd.DataFrame([], columns=COLUMNS))
 
 
 def _distances(
@@ -137,7 +148,7 @@ def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
     """(start, end inclusive) of the maximal runs of True."""
     if not mask.any():
         return []
-    padded = np.r_[False, mask, False]
+    padded = np.concatenate(([False], mask, [False]))
     edges = np.flatnonzero(padded[1:] != padded[:-1])
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
@@ -162,6 +173,51 @@ def _robot_cycles(xy: npt.NDArray[np.int64], max_period: int, min_repeats: int) 
             for a, b in _runs_of(hits == 0):
                 a, b = a + a0, b + a0
                 if b - a + 1 < (min_repeats - 1) * p + 1:
+                    continue
+                if np.all(xy[a : a + p] == xy[a]):
+                    continue  # constant: waiting, not cycling
+                found.append((p, a, b + p))
+                covered[a : b + p + 1] = True
+    return found
+
+
+def _all_cycles(
+    xy: npt.NDArray[np.int64], group: npt.NDArray[np.int64], max_period: int, min_repeats: int
+) -> list[tuple[int, int, int]]:
+    """``_robot_cycles`` of every robot at once: (period, first row, last row) over the rows of a sorted
+    steps table, ``group`` numbering its (run, robot) groups; the windows are exactly those
+    ``_robot_cycles`` finds robot by robot.
+
+    Each period is one vectorised pass over all rows. Runs of ``p_{s+P} = p_s`` that cannot hold a window
+    (too short for ``min_repeats``, or the robot never moves in them) are dropped before the per-run loop,
+    which thus only sees real cycles; since a robot's rows are contiguous and runs never cross robots,
+    marking rows as covered works on one array for everyone.
+    """
+    n_rows = len(xy)
+    found: list[tuple[int, int, int]] = []
+    covered = np.zeros(n_rows, dtype=bool)
+    moved = np.zeros(n_rows, dtype=np.int64)
+    moved[1:] = np.any(xy[1:] != xy[:-1], axis=1)
+    moves = np.cumsum(moved)  # moves[j] - moves[i]: changes of position between rows i and j
+    for p in range(2, max_period + 1):
+        if n_rows <= p:
+            break
+        eq = np.all(xy[p:] == xy[:-p], axis=1) & (group[p:] == group[:-p])
+        if not eq.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate(([False], eq, [False])).astype(np.int8)))
+        first, last = edges[::2], edges[1::2] - 1
+        need = (min_repeats - 1) * p + 1
+        keep = (last - first + 1 >= need) & (moves[last + p] - moves[first] > 0)
+        for a0, b0 in zip(first[keep].tolist(), last[keep].tolist(), strict=True):
+            window = covered[a0 : b0 + p + 1]
+            if window.any():  # s in a0 .. b0 is usable only when none of s .. s + p is covered yet
+                hits = np.convolve(window, np.ones(p + 1, dtype=np.int64), mode="valid")
+                parts = [(a + a0, b + a0) for a, b in _runs_of(hits == 0)]
+            else:
+                parts = [(a0, b0)]
+            for a, b in parts:
+                if b - a + 1 < need:
                     continue
                 if np.all(xy[a : a + p] == xy[a]):
                     continue  # constant: waiting, not cycling
@@ -199,13 +255,19 @@ def livelocks(
     if s.empty:
         return _frame(rows)
     first = _group_starts(s)
-    bounds = np.r_[np.flatnonzero(first), len(s)]
+    group = np.cumsum(first) - 1
+    starts = np.flatnonzero(first)
     xy = s[[n.X, n.Y]].to_numpy(np.int64)
+    per_group: dict[int, list[tuple[int, int, int]]] = {}
+    for p, a, b in _all_cycles(xy, group, max_period, min_repeats):
+        g = int(group[a])
+        per_group.setdefault(g, []).append((p, a - int(starts[g]), b - int(starts[g])))
+    robot_of, run_of = s[n.ROBOT].to_numpy()[starts], s[n.RUN].to_numpy()[starts]
     per_run: dict[object, list[Segment]] = {}
-    for a, b in itertools.pairwise(bounds):
-        robot = int(s[n.ROBOT].iat[a])
-        for p, t0, t1 in _robot_cycles(xy[a:b], max_period, min_repeats):
-            per_run.setdefault(s[n.RUN].iat[a], []).append((t0, t1, p, robot))
+    for g in sorted(per_group):  # runs in the order of their first cycling robot, as robot by robot
+        robot = int(robot_of[g])
+        for p, t0, t1 in per_group[g]:
+            per_run.setdefault(run_of[g], []).append((t0, t1, p, robot))
     for run, segs in per_run.items():
         for ep in _overlapping(sorted(segs)):
             t0 = min(e[0] for e in ep)

@@ -1,9 +1,12 @@
 """Read mrd ``.rrd`` recordings (docs/recording-schema.md, schema version 1) into tidy pandas tables.
 
-One pass over the file's chunks with ``rerun.chunk.RrdReader`` (no viewer, no server): entities may be
-split over several chunks in any order, so rows are always gathered per entity and sorted by ``step``.
-Anything that is not a complete mrd recording of a schema version we know is refused with a
-``RecordingError`` naming the file, because metrics computed from half a run look just like real ones.
+One pass over the file's chunks with the Rerun SDK's RRD reader (no viewer, no server), keeping only the
+entities and components the tables below hold. Files are decoded together (``_decode_bulk``: one
+Arrow/numpy pass per kind of column for a batch of files); entities may be split over several chunks in
+any order, and such a file, or anything else unusual, is decoded alone by ``_decode``, which gathers rows
+per entity and sorts them by ``step``. Anything that is not a complete mrd recording of a schema version we
+know is refused with a ``RecordingError`` naming the file, because metrics computed from half a run look
+just like real ones.
 
 Tables (all keyed by ``run``; see ``mrd.analysis.names``):
 
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -34,7 +38,6 @@ import numpy.typing as npt
 import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
-import rerun as rr
 from mrd.analysis import names as n
 
 from mrd import schema
@@ -52,6 +55,7 @@ _CONTENT = [
 ]
 _PLANNER_FLOATS = (n.KM, n.K1, n.K2, n.TOP_K1, n.TOP_K2, n.G, n.RHS)
 _PLANNER_INTS = (n.QUEUE_SIZE, n.EXPANSIONS)
+_PLANNER_FIELDS = (*_PLANNER_FLOATS, *_PLANNER_INTS)
 _UNUSED = ("/path", "/auv", "/belief", "/g", "/rhs")
 _ROW_ID = "rerun.controls.RowId"  # increases in log order: breaks ties within a step
 
@@ -120,48 +124,131 @@ class Loaded:
 
 
 # ---- chunk decoding ------------------------------------------------------------------------------------
+# What analysis reads, per component (docs/recording-schema.md). Chunks are filtered by entity *and*
+# component inside the SDK, so columns nobody reads (headings, wait reasons, series colours, g/rhs tensors
+# of full-detail files, ...) are never converted to Arrow record batches.
+_PROPERTY_FIELDS = (
+    "scenario", "description", "planner", "seed", "cost", "corner_cutting", "sensing_radius", "max_steps",
+    "mrd_version", "schema_version", "width", "height", "robot_ids", "robot_paths", "starts", "goals",
+    "extra", "status", "steps",
+)  # fmt: skip
+_MOVE = ("from_x", "from_y", "to_x", "to_y", n.ACTION)
+_CONFLICT = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells", "new_cells")
+_ESCAPE = (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS)
+_POSITIONS = "Points2D:positions"
+_SCALARS = "Scalars:scalars"
+_SENSED_CENTERS = "Boxes2D:centers"
+_MAP_BUFFER, _MAP_FORMAT = "SegmentationImage:buffer", "SegmentationImage:format"
+_COMPONENTS = sorted(
+    {*_PROPERTY_FIELDS, *_MOVE, *_PLANNER_FLOATS, *_PLANNER_INTS, *_CONFLICT, *_ESCAPE, _POSITIONS, _SCALARS,
+     _SENSED_CENTERS, _MAP_BUFFER, _MAP_FORMAT}
+)  # fmt: skip
+
+try:  # the SDK's native reader: what rr.chunk.RrdReader wraps, without importing all of rerun (~0.3 s)
+    import rerun_bindings as _bindings
+
+    _NATIVE_READER: Any = getattr(_bindings, "RrdReaderInternal", None)
+except ImportError:  # pragma: no cover - rerun-sdk 0.41 has it
+    _NATIVE_READER = None
+
+
+def _open(path: Path) -> Any:
+    """A reader of the file (opening reads its footer)."""
+    if _NATIVE_READER is not None:
+        return _NATIVE_READER(str(path))
+    import rerun as rr  # pragma: no cover
+
+    return rr.chunk.RrdReader(str(path))  # pragma: no cover
+
+
+def _chunks(reader: Any) -> list[Any]:
+    """The analysed chunks of the file's first recording, decoded by the SDK (entities and components
+    nobody reads are dropped before they are converted to Arrow)."""
+    if _NATIVE_READER is not None:
+        stream = reader.stream(store=None)
+        kept = stream.filter(content=_CONTENT, has_timeline=None, is_static=None, components=_COMPONENTS)
+    else:  # pragma: no cover
+        kept = reader.stream().filter(content=_CONTENT, components=_COMPONENTS)
+    return list(kept.to_chunks())
+
+
 class _Entity:
     """Rows of one entity gathered from all its temporal chunks, sorted by (step, row id)."""
 
+    __slots__ = ("data", "steps")
+
     def __init__(self, batches: list[pa.RecordBatch]) -> None:
+        data: pa.RecordBatch | pa.Table
         if len(batches) == 1:
-            table = pa.Table.from_batches(batches)
+            data = batches[0]
         else:
-            table = pa.concat_tables([pa.Table.from_batches([b]) for b in batches], promote_options="default")
-        steps = table.column(n.STEP).to_numpy().astype(np.int64)
+            data = pa.concat_tables([pa.Table.from_batches([b]) for b in batches], promote_options="default")
+        steps = np.asarray(data.column(n.STEP).to_numpy(), dtype=np.int64)
         if len(steps) > 1 and not bool(np.all(steps[1:] > steps[:-1])):
-            table = table.sort_by([(n.STEP, "ascending"), (_ROW_ID, "ascending")])
-            steps = table.column(n.STEP).to_numpy().astype(np.int64)
-        self.table = table
+            data = data.sort_by([(n.STEP, "ascending"), (_ROW_ID, "ascending")])
+            steps = np.asarray(data.column(n.STEP).to_numpy(), dtype=np.int64)
+        self.data = data
         self.steps = steps
 
     def has(self, name: str) -> bool:
-        return name in self.table.schema.names
+        return name in self.data.schema.names
+
+    def column(self, name: str) -> pa.Array:
+        col = self.data.column(name)
+        if isinstance(col, pa.ChunkedArray):
+            col = col.chunk(0) if col.num_chunks == 1 else col.combine_chunks()
+        return col
 
     def lists(self, name: str) -> tuple[npt.NDArray[Any], npt.NDArray[np.int64]]:
         """Flattened instances of a list component and the number of instances per row."""
-        col = self.table.column(name)
-        arr = col.chunk(0) if col.num_chunks == 1 else col.combine_chunks()
-        if arr.null_count:
-            arr = pc.fill_null(arr, pa.scalar([], arr.type))
-        offsets = arr.offsets.to_numpy()
-        values = arr.values.slice(int(offsets[0]), int(offsets[-1] - offsets[0]))
-        return values.to_numpy(zero_copy_only=False), np.diff(offsets).astype(np.int64)
+        return _lists(self.column(name))
 
     def scalars(self, name: str) -> npt.NDArray[Any]:
         """One value per row (a list component logged with exactly one instance per row)."""
-        values, lengths = self.lists(name)
-        if not np.all(lengths == 1):
-            raise ValueError(f"{name} must have exactly one instance per row")
-        return values
+        return _scalars(self.column(name), name)
+
+
+def _flat(arr: pa.Array) -> tuple[pa.Array, npt.NDArray[np.int64]]:
+    """The instances of a list array (as Arrow) and the number of instances per row (nulls = none)."""
+    if arr.null_count:
+        arr = pc.fill_null(arr, pa.scalar([], arr.type))
+    offsets = arr.offsets.to_numpy()
+    values = arr.values.slice(int(offsets[0]), int(offsets[-1] - offsets[0]))
+    return values, np.diff(offsets).astype(np.int64)
+
+
+def _lists(arr: pa.Array) -> tuple[npt.NDArray[Any], npt.NDArray[np.int64]]:
+    values, lengths = _flat(arr)
+    return values.to_numpy(zero_copy_only=False), lengths
+
+
+def _scalars(arr: pa.Array, name: str) -> npt.NDArray[Any]:
+    values, lengths = _flat(arr)
+    if not np.all(lengths == 1):
+        raise ValueError(f"{name} must have exactly one instance per row")
+    out: npt.NDArray[Any] = values.to_numpy(zero_copy_only=False)
+    return out
+
+
+def _points(values: pa.Array) -> npt.NDArray[np.float64]:
+    """Instances of a fixed_size_list<float, 2> component as an ``(n, 2)`` float64 array."""
+    if values.null_count == 0 and pa.types.is_fixed_size_list(values.type) and values.type.list_size == 2:
+        flat = values.flatten()
+        if flat.null_count == 0:
+            return np.asarray(flat.to_numpy(zero_copy_only=False), dtype=np.float64).reshape(-1, 2)
+    arr = values.to_numpy(zero_copy_only=False)  # anything else: one array per instance, as before
+    return np.stack(list(arr)).astype(np.float64) if len(arr) else np.empty((0, 2))
 
 
 def _read_chunks(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, list[pa.RecordBatch]]]:
-    """Static components per entity and temporal record batches per entity, in one sequential scan."""
+    """Static components per entity and temporal record batches per entity, in one sequential scan.
+
+    Static components are Python values, except the map's, which stay Arrow scalars (a map can have
+    millions of cells)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            reader = rr.chunk.RrdReader(str(path))
+            reader = _open(path)
         except Exception as exc:  # the SDK raises various types for garbage input
             raise RecordingError(path, f"not a readable .rrd file ({_short(exc, path)})") from None
     # Opening reads the footer (manifest); the SDK only warns when there is none. A finished mrd file always
@@ -169,20 +256,22 @@ def _read_chunks(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, list[
     if any("no footer" in str(w.message) for w in caught):
         raise RecordingError(path, "truncated or unfinished recording: the file has no footer")
     try:
-        chunks = reader.stream().filter(content=_CONTENT).to_chunks()
         static: dict[str, dict[str, Any]] = {}
         temporal: dict[str, list[pa.RecordBatch]] = {}
-        for chunk in chunks:
-            if chunk.entity_path.endswith(_UNUSED):
+        for chunk in _chunks(reader):
+            entity = chunk.entity_path
+            if entity.endswith(_UNUSED):
                 continue  # planned paths, AUV boxes, beliefs, fields: drawn by the viewer, not analysed
             rb = chunk.to_record_batch()
             if chunk.is_static:
-                comps = static.setdefault(chunk.entity_path, {})
+                comps = static.setdefault(entity, {})
+                last = rb.num_rows - 1
                 for f in rb.schema:
                     if (f.metadata or {}).get(b"rerun:kind") == b"data":
-                        comps[f.name] = rb.column(f.name)[rb.num_rows - 1].as_py()
-            elif n.STEP in rb.schema.names:
-                temporal.setdefault(chunk.entity_path, []).append(rb)
+                        value = rb.column(f.name)[last]
+                        comps[f.name] = value if entity == schema.MAP else value.as_py()
+            elif rb.schema.get_field_index(n.STEP) >= 0:
+                temporal.setdefault(entity, []).append(rb)
     except Exception as exc:
         raise RecordingError(path, f"not a readable .rrd file ({_short(exc, path)})") from None
     return static, temporal
@@ -191,6 +280,8 @@ def _read_chunks(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, list[
 def _application_id(path: Path) -> str | None:
     """Application id of the first recording (only for error messages)."""
     try:
+        import rerun as rr
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             stores = rr.chunk.RrdReader(str(path)).recordings()
@@ -225,7 +316,24 @@ def load_run(path: str | os.PathLike[str], run: str | None = None) -> RunData:
 
 
 def _read(path: str | os.PathLike[str], run: str | None = None) -> _Raw:
-    p = Path(path)
+    item = _decode_files([_gather(Path(path), run)])[0]
+    if isinstance(item, RecordingError):
+        raise item
+    return item
+
+
+@dataclass
+class _File:
+    """One complete mrd recording of a known schema version, read but not decoded yet."""
+
+    p: Path
+    run: str
+    props: dict[str, Any]
+    static: dict[str, dict[str, Any]]
+    temporal: dict[str, list[pa.RecordBatch]]
+
+
+def _gather(p: Path, run: str | None = None) -> _File:
     if not p.is_file():
         raise RecordingError(p, "no such file" if not p.exists() else "not a file")
     static, temporal = _read_chunks(p)
@@ -247,21 +355,73 @@ def _read(path: str | os.PathLike[str], run: str | None = None) -> _Raw:
         )
     if "status" not in props:
         raise RecordingError(p, "incomplete run: the end-of-run properties (status, steps) are missing")
+    return _File(p, run or p.stem, props, static, temporal)
+
+
+def _decode_files(files: Sequence[_File]) -> list[_Raw | RecordingError]:
+    """Decode files, in order: all together (``_decode_bulk``), except those it finds unusual, which
+    ``_decode_one`` decodes alone and either accepts or refuses with the reason."""
+    if not files:
+        return []
     try:
-        return _decode(p, run or p.stem, props, static, temporal)
+        return list(_decode_bulk(files))
+    except _Anomaly as exc:
+        if len(files) == 1:
+            return [_one_or_error(files[0])]
+        if exc.files:  # known culprits: alone; the rest together again
+            out: list[_Raw | RecordingError | None] = [None] * len(files)
+            rest = [i for i in range(len(files)) if i not in exc.files]
+            for i in exc.files:
+                out[i] = _one_or_error(files[i])
+            for i, item in zip(rest, _decode_files([files[i] for i in rest]), strict=True):
+                out[i] = item
+            return [x for x in out if x is not None]
+        half = len(files) // 2
+        return _decode_files(files[:half]) + _decode_files(files[half:])
+
+
+def _one_or_error(f: _File) -> _Raw | RecordingError:
+    try:
+        return _decode_one(f)
+    except RecordingError as exc:
+        return exc
+
+
+def _decode_one(f: _File) -> _Raw:
+    try:
+        return _decode(f.p, f.run, f.props, f.static, f.temporal)
     except RecordingError:
         raise
     except (ValueError, KeyError, TypeError, IndexError, pa.ArrowException) as exc:
-        raise RecordingError(p, f"corrupt recording ({_short(exc, p)})") from None
+        raise RecordingError(f.p, f"corrupt recording ({_short(exc, f.p)})") from None
 
 
-def _decode(
-    p: Path,
-    run: str,
-    props: dict[str, Any],
-    static: dict[str, dict[str, Any]],
-    temporal: dict[str, list[pa.RecordBatch]],
-) -> _Raw:
+def _map_image(scalar: Any) -> npt.NDArray[np.uint8]:
+    """Instance 0 of the map's ``SegmentationImage:buffer`` (one list<list<uint8>> row), flat uint8."""
+    inst = scalar.values
+    if inst is not None and len(inst) and inst.null_count == 0:
+        cells = inst[0].values
+        if cells is not None and cells.null_count == 0 and pa.types.is_uint8(cells.type):
+            return np.asarray(cells.to_numpy(zero_copy_only=False), dtype=np.uint8)
+    return np.asarray(scalar.as_py()[0], dtype=np.uint8)  # anything unusual: the generic (error) path
+
+
+@dataclass
+class _Head:
+    """What a file's properties and map say (checked against each other)."""
+
+    ids: list[str]
+    paths: list[str]
+    starts: npt.NDArray[np.int64]
+    goals: npt.NDArray[np.int64]
+    width: int
+    height: int
+    n_steps: int
+    connectivity: int
+    truth: npt.NDArray[np.uint8]
+
+
+def _head(p: Path, props: dict[str, Any], static: dict[str, dict[str, Any]]) -> _Head:
     ids = [str(v) for v in _prop(props, "robot_ids", p, many=True)]
     paths = [str(v) for v in _prop(props, "robot_paths", p, many=True)]
     starts = np.asarray(_prop(props, "starts", p, many=True), dtype=np.int64).reshape(-1, 2)
@@ -279,26 +439,73 @@ def _decode(
 
     # map
     img = static.get(schema.MAP, {})
-    if "SegmentationImage:buffer" not in img:
+    if _MAP_BUFFER not in img:
         raise RecordingError(p, "no /world/map segmentation image")
-    buf = np.asarray(img["SegmentationImage:buffer"][0], dtype=np.uint8)
-    fmt = img["SegmentationImage:format"][0]
+    buf = _map_image(img[_MAP_BUFFER])
+    fmt = img[_MAP_FORMAT].as_py()[0]
     if (int(fmt["width"]), int(fmt["height"])) != (width, height) or buf.size != width * height:
         raise RecordingError(p, f"{schema.MAP} is not a {width}x{height} uint8 image")
     truth = buf.reshape(height, width).copy()
+    return _Head(ids, paths, starts, goals, width, height, n_steps, connectivity, truth)
+
+
+def _robots_table(h: _Head) -> Columns:
+    return {
+        n.ROBOT: np.arange(len(h.ids), dtype=np.int64),
+        n.ROBOT_ID: np.array(h.ids, dtype=object),
+        n.START_X: h.starts[:, 0],
+        n.START_Y: h.starts[:, 1],
+        n.GOAL_X: h.goals[:, 0],
+        n.GOAL_Y: h.goals[:, 1],
+    }
+
+
+def _info(p: Path, run: str, props: dict[str, Any], h: _Head) -> dict[str, Any]:
+    return {
+        n.RUN: run,
+        n.FILE: str(p),
+        n.SCENARIO: _prop(props, "scenario", p),
+        n.PLANNER: _prop(props, "planner", p),
+        n.SEED: int(_prop(props, "seed", p)),
+        n.WIDTH: h.width,
+        n.HEIGHT: h.height,
+        n.ROBOTS: len(h.ids),
+        n.VERSION: props.get("mrd_version", [None])[0],
+        n.SCHEMA_VERSION: int(_prop(props, "schema_version", p)),
+        n.COST: _prop(props, "cost", p),
+        n.CORNER_CUTTING: bool(_prop(props, "corner_cutting", p)),
+        n.CONNECTIVITY: h.connectivity,
+        n.SENSING_RADIUS: props.get("sensing_radius", [None])[0],
+        n.MAX_STEPS: props.get("max_steps", [None])[0],
+        n.STATUS: _prop(props, "status", p),
+        n.STEPS_TAKEN: h.n_steps,
+        n.DESCRIPTION: props.get("description", [""])[0],
+    }
+
+
+def _decode(
+    p: Path,
+    run: str,
+    props: dict[str, Any],
+    static: dict[str, dict[str, Any]],
+    temporal: dict[str, list[pa.RecordBatch]],
+) -> _Raw:
+    """One file, robot by robot: the reference decoder (``_decode_bulk`` must agree with it), whose checks
+    name the first problem of a file that is not a well-formed recording."""
+    h = _head(p, props, static)
+    ids, paths, n_steps = h.ids, h.paths, h.n_steps
+    n_robots = len(ids)
 
     # positions 0..T
     if schema.ROBOTS not in temporal:
         raise RecordingError(p, "no robot positions (/world/robots)")
     pos_e = _Entity(temporal[schema.ROBOTS])
-    flat, lengths = pos_e.lists("Points2D:positions")
+    values, lengths = _flat(pos_e.column(_POSITIONS))
     if not np.array_equal(pos_e.steps, np.arange(n_steps + 1)) or not np.all(lengths == n_robots):
         raise RecordingError(
             p, f"positions do not cover steps 0..{n_steps} with {n_robots} robots each (truncated or corrupt)"
         )
-    cells = (
-        np.floor(np.stack(list(flat)).astype(np.float64)).astype(np.int64).reshape(n_steps + 1, n_robots, 2)
-    )
+    cells = np.floor(_points(values)).astype(np.int64).reshape(n_steps + 1, n_robots, 2)
 
     # moves: actions, cross-checked against positions
     actions = np.full((n_steps + 1, n_robots), None, dtype=object)
@@ -329,58 +536,46 @@ def _decode(
         n.Y: cells[:, :, 1].T.reshape(-1),
         n.ACTION: actions.T.reshape(-1),
     }
-    robots: Columns = {
-        n.ROBOT: np.arange(n_robots, dtype=np.int64),
-        n.ROBOT_ID: np.array(ids, dtype=object),
-        n.START_X: starts[:, 0],
-        n.START_Y: starts[:, 1],
-        n.GOAL_X: goals[:, 0],
-        n.GOAL_Y: goals[:, 1],
-    }
-
+    robots = _robots_table(h)
     planner = _planner_table(paths, temporal, n_steps)
     conflicts = _conflict_table(p, ids, temporal)
     escapes = _escape_table(p, ids, temporal)
-
-    sensed = np.zeros((height, width), dtype=bool)
-    if schema.SENSED in temporal:
-        se = _Entity(temporal[schema.SENSED])
-        centres, counts = se.lists("Boxes2D:centers")
-        if len(counts):
-            last = centres[len(centres) - counts[-1] :]
-            for c in last:
-                x, y = int(np.floor(c[0])), int(np.floor(c[1]))
-                if 0 <= x < width and 0 <= y < height:
-                    sensed[y, x] = True
-
-    info: dict[str, Any] = {
-        n.RUN: run,
-        n.FILE: str(p),
-        n.SCENARIO: _prop(props, "scenario", p),
-        n.PLANNER: _prop(props, "planner", p),
-        n.SEED: int(_prop(props, "seed", p)),
-        n.WIDTH: width,
-        n.HEIGHT: height,
-        n.ROBOTS: n_robots,
-        n.VERSION: props.get("mrd_version", [None])[0],
-        n.SCHEMA_VERSION: int(_prop(props, "schema_version", p)),
-        n.COST: _prop(props, "cost", p),
-        n.CORNER_CUTTING: bool(_prop(props, "corner_cutting", p)),
-        n.CONNECTIVITY: connectivity,
-        n.SENSING_RADIUS: props.get("sensing_radius", [None])[0],
-        n.MAX_STEPS: props.get("max_steps", [None])[0],
-        n.STATUS: _prop(props, "status", p),
-        n.STEPS_TAKEN: n_steps,
-        n.DESCRIPTION: props.get("description", [""])[0],
-    }
+    sensed = _sensed(temporal, h.width, h.height)
+    info = _info(p, run, props, h)
     tables = {
         "robots": robots, "steps": steps, "conflicts": conflicts, "escapes": escapes, "planner": planner,
     }  # fmt: skip
-    return _Raw(run, str(p), info, tables, truth, sensed)
+    return _Raw(run, str(p), info, tables, h.truth, sensed)
+
+
+def _sensed(temporal: dict[str, list[pa.RecordBatch]], width: int, height: int) -> npt.NDArray[np.bool_]:
+    """Cells in the last row of ``/world/sensed`` (the union of what was sensed), as a ``[y, x]`` mask."""
+    sensed = np.zeros((height, width), dtype=bool)
+    if schema.SENSED not in temporal:
+        return sensed
+    se = _Entity(temporal[schema.SENSED])
+    col = se.column(_SENSED_CENTERS)
+    if len(col) == 0:
+        return sensed
+    values, _ = _flat(col.slice(len(col) - 1, 1))  # only the last row matters: it holds the union
+    xy = np.floor(_points(values))
+    if not np.all(np.isfinite(xy)):
+        raise ValueError("cannot convert float NaN to integer")
+    x, y = xy[:, 0].astype(np.int64), xy[:, 1].astype(np.int64)
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    sensed[y[inside], x[inside]] = True
+    return sensed
 
 
 PLANNER_COLUMNS = [n.RUN, n.STEP, n.ROBOT, n.KM, n.K1, n.K2, n.TOP_K1, n.TOP_K2, n.QUEUE_SIZE, n.EXPANSIONS,
                    n.G, n.RHS, n.REPLAN_US]  # fmt: skip
+_PLANNER_SOURCES = (None, n.REPLAN_US, n.EXPANSIONS)
+"""Where planner rows come from, in order: D* rows (``/robots/<id>/dstar``), then the series
+``/metrics/<id>/replan_us`` and ``/metrics/<id>/expansions``; a series only fills steps still empty."""
+
+
+def _planner_entity(name: str, metric: str | None) -> str:
+    return schema.robot_entity(name, "dstar") if metric is None else schema.metric_entity(name, metric)
 
 
 def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], n_steps: int) -> Columns:
@@ -390,9 +585,8 @@ def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], 
     for i, name in enumerate(paths):
         cols = {c: np.full(n_steps, np.nan) for c in value_cols}
         found = False
-        sources: list[tuple[str, str | None]] = [(schema.robot_entity(name, "dstar"), None)]
-        sources += [(schema.metric_entity(name, m), m) for m in (n.REPLAN_US, n.EXPANSIONS)]
-        for entity, metric in sources:
+        for metric in _PLANNER_SOURCES:
+            entity = _planner_entity(name, metric)
             if entity not in temporal:
                 continue
             e = _Entity(temporal[entity])
@@ -400,11 +594,11 @@ def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], 
             idx = e.steps[ok]
             found = True
             if metric is None:
-                for c in (*_PLANNER_FLOATS, *_PLANNER_INTS):
+                for c in _PLANNER_FIELDS:
                     if e.has(c):
                         cols[c][idx] = e.scalars(c)[ok].astype(np.float64)
             else:
-                values = e.scalars("Scalars:scalars")[ok].astype(np.float64)
+                values = e.scalars(_SCALARS)[ok].astype(np.float64)
                 target = cols[metric]
                 fill = np.isnan(target[idx])  # expansions: D* rows win, the metric fills steps without them
                 target[idx[fill]] = values[fill]
@@ -415,6 +609,310 @@ def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], 
     if not blocks:
         return {}
     return {c: np.concatenate([b[c] for b in blocks]) for c in PLANNER_COLUMNS[1:]}
+
+
+# ---- many files at once ----------------------------------------------------------------------------------
+class _Anomaly(Exception):
+    """``_decode_bulk`` met something it does not handle: ``files`` (indices) if it knows where."""
+
+    def __init__(self, files: Iterable[int] = ()) -> None:
+        super().__init__()
+        self.files = set(files)
+
+
+def _owners(counts: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """For consecutive segments of ``counts`` rows: each row's segment, and each row's index within it."""
+    starts = np.cumsum(counts) - counts
+    owner = np.repeat(np.arange(len(counts)), counts)
+    return owner, np.arange(int(counts.sum())) - starts[owner]
+
+
+def _segments(
+    rbs: list[pa.RecordBatch], owner_file: npt.NDArray[np.int64]
+) -> tuple[pa.RecordBatch, npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Record batches of one kind of entity (one per segment) as one batch: (batch, per row: segment, row
+    within the segment, step). Steps must increase strictly within a segment."""
+    big = rbs[0] if len(rbs) == 1 else pa.concat_batches(rbs)  # ArrowInvalid unless the schemas agree
+    counts = np.array([rb.num_rows for rb in rbs], dtype=np.int64)
+    seg, row = _owners(counts)
+    steps = np.asarray(big.column(n.STEP).to_numpy(), dtype=np.int64)
+    unsorted = (row[1:] > 0) & (steps[1:] <= steps[:-1])
+    if unsorted.any():
+        raise _Anomaly(owner_file[seg[1:][unsorted]].tolist())
+    return big, seg, row, steps
+
+
+def _bulk_scalars(
+    big: pa.RecordBatch, names: Sequence[str], file_of_row: npt.NDArray[np.int64]
+) -> dict[str, npt.NDArray[Any]]:
+    """Columns that must hold exactly one instance per row, as numpy (``_Anomaly`` naming the files of rows
+    that do not)."""
+    out: dict[str, npt.NDArray[Any]] = {}
+    for c in names:
+        arr = big.column(c)
+        offsets = arr.offsets.to_numpy()
+        bad = offsets[1:] - offsets[:-1] != 1
+        if arr.null_count:
+            bad |= arr.is_null().to_numpy(zero_copy_only=False)
+        if bad.any():
+            raise _Anomaly(file_of_row[bad].tolist())
+        values = arr.values.slice(int(offsets[0]), len(arr))
+        if values.null_count:
+            raise _Anomaly()
+        out[c] = values.to_numpy(zero_copy_only=False)
+    return out
+
+
+def _decode_bulk(files: Sequence[_File]) -> list[_Raw]:
+    """Decode many files with one Arrow/numpy pass per kind of column instead of one per robot and file.
+
+    Exactly ``_decode``'s result for well-formed files; anything else (a missing or split entity, a file
+    ``_decode`` would refuse, ...) raises ``_Anomaly`` so that those files are decoded one by one."""
+    try:
+        return _bulk(files)
+    except _Anomaly:
+        raise
+    except Exception as exc:  # an unexpected shape somewhere: the careful path decides
+        raise _Anomaly() from exc
+
+
+def _one_batch(f: _File, entity: str) -> pa.RecordBatch | None:
+    batches = f.temporal.get(entity)
+    if batches is None:
+        return None
+    if len(batches) != 1:  # split over chunks: _decode gathers and sorts them
+        raise _Anomaly()
+    return batches[0]
+
+
+def _bulk(files: Sequence[_File]) -> list[_Raw]:
+    bad: set[int] = set()
+    heads: list[_Head] = []
+    infos: list[dict[str, Any]] = []
+    for i, f in enumerate(files):
+        try:
+            h = _head(f.p, f.props, f.static)
+            heads.append(h)
+            infos.append(_info(f.p, f.run, f.props, h))
+            if h.n_steps < 1:
+                bad.add(i)
+        except Exception:
+            bad.add(i)
+    if bad:
+        raise _Anomaly(bad)
+    n_files = len(files)
+    T = np.array([h.n_steps for h in heads], dtype=np.int64)
+    R = np.array([len(h.ids) for h in heads], dtype=np.int64)
+
+    # positions: one row per step 0..T, R instances each
+    pos: list[pa.RecordBatch] = []
+    for i, f in enumerate(files):
+        try:
+            rb = _one_batch(f, schema.ROBOTS)
+        except _Anomaly:
+            rb = None
+        if rb is None or rb.num_rows != T[i] + 1:
+            bad.add(i)
+        else:
+            pos.append(rb)
+    if bad:
+        raise _Anomaly(bad)
+    big, seg, row, steps = _segments(pos, np.arange(n_files))
+    values, lengths = _flat(big.column(_POSITIONS))
+    wrong = (steps != row) | (lengths != R[seg])
+    if wrong.any():
+        raise _Anomaly(seg[wrong].tolist())
+    cells = np.floor(_points(values)).astype(np.int64)  # (sum (T+1) R, 2): file by file, step-major
+    cell0 = np.cumsum((T + 1) * R) - (T + 1) * R
+
+    # moves: R entities per file, rows at steps 0..T-1; cross-checked against positions
+    mv: list[pa.RecordBatch] = []
+    mv_file: list[int] = []
+    mv_robot: list[int] = []
+    for i, f in enumerate(files):
+        try:
+            rbs = [_one_batch(f, schema.robot_entity(name, "move")) for name in heads[i].paths]
+        except _Anomaly:
+            bad.add(i)
+            continue
+        if any(rb is None or rb.num_rows != T[i] for rb in rbs):
+            bad.add(i)
+            continue
+        mv.extend(rb for rb in rbs if rb is not None)
+        mv_file.extend([i] * len(rbs))
+        mv_robot.extend(range(len(rbs)))
+    if bad:
+        raise _Anomaly(bad)
+    seg_file, seg_robot = np.array(mv_file, dtype=np.int64), np.array(mv_robot, dtype=np.int64)
+    big, seg, row, steps = _segments(mv, seg_file)
+    f_of, r_of = seg_file[seg], seg_robot[seg]
+    if not np.array_equal(steps, row):
+        raise _Anomaly(f_of[steps != row].tolist())
+    v = _bulk_scalars(big, _MOVE, f_of)
+    at = cell0[f_of] + steps * R[f_of] + r_of  # the cell row of p_t; p_{t+1} is R rows further
+    wrong = np.zeros(len(steps), dtype=bool)
+    for k, c in enumerate(_MOVE[:4]):  # from_x, from_y = p_t; to_x, to_y = p_{t+1}
+        wrong |= np.asarray(v[c], dtype=np.int64) != cells[at + (R[f_of] if k >= 2 else 0), k % 2]
+    if wrong.any():
+        raise _Anomaly(f_of[wrong].tolist())
+
+    # steps tables, robot-major per file: cell rows gathered, actions placed (None at step T)
+    f_s, local = _owners((T + 1) * R)
+    r_s, t_s = local // (T[f_s] + 1), local % (T[f_s] + 1)
+    gathered = cells[cell0[f_s] + t_s * R[f_s] + r_s]
+    actions = np.full(len(local), None, dtype=object)
+    actions[cell0[f_of] + r_of * (T[f_of] + 1) + steps] = v[n.ACTION]
+
+    planner = _bulk_planner(files, heads, T)
+    conflicts_of = _bulk_conflicts(files, heads)
+    out: list[_Raw] = []
+    for i, f in enumerate(files):
+        h = heads[i]
+        a, b = int(cell0[i]), int(cell0[i] + (T[i] + 1) * R[i])
+        conflicts = conflicts_of[i]
+        try:
+            escapes = _escape_table(f.p, h.ids, f.temporal)
+            sensed = _sensed(f.temporal, h.width, h.height)
+        except Exception:
+            bad.add(i)
+            continue
+        steps_t: Columns = {
+            n.STEP: t_s[a:b], n.ROBOT: r_s[a:b], n.X: gathered[a:b, 0], n.Y: gathered[a:b, 1],
+            n.ACTION: actions[a:b],
+        }  # fmt: skip
+        tables = {
+            "robots": _robots_table(h), "steps": steps_t, "conflicts": conflicts, "escapes": escapes,
+            "planner": planner[i],
+        }  # fmt: skip
+        out.append(_Raw(f.run, str(f.p), infos[i], tables, h.truth, sensed))
+    if bad:
+        raise _Anomaly(bad)
+    return out
+
+
+def _bulk_conflicts(files: Sequence[_File], heads: list[_Head]) -> list[Columns]:
+    """``_conflict_table`` of every file: the columns decoded once, robot ids mapped through one table."""
+    out: list[Columns] = [{} for _ in files]
+    groups: dict[bool, list[int]] = {}  # recordings with and without new_cells have different schemas
+    bad: set[int] = set()
+    for i, f in enumerate(files):
+        try:
+            rb = _one_batch(f, schema.CONFLICTS)
+        except _Anomaly:
+            bad.add(i)
+            continue
+        if rb is not None:
+            groups.setdefault(rb.schema.get_field_index("new_cells") >= 0, []).append(i)
+    if bad:
+        raise _Anomaly(bad)
+    for has_new, members in groups.items():
+        idx = np.array(members, dtype=np.int64)
+        big, seg, _, steps = _segments([files[i].temporal[schema.CONFLICTS][0] for i in members], idx)
+        file_of_row = idx[seg]
+        values: dict[str, pa.Array] = {}
+        lengths: npt.NDArray[np.int64] | None = None
+        for c in _CONFLICT if has_new else _CONFLICT[:-1]:
+            values[c], ls = _flat(big.column(c))
+            if lengths is None:
+                lengths = ls
+            elif not np.array_equal(ls, lengths):  # _conflict_table names this
+                raise _Anomaly(file_of_row[ls != lengths].tolist())
+            if values[c].null_count:
+                raise _Anomaly(np.unique(file_of_row[lengths > 0]).tolist())
+        assert lengths is not None
+        owner = np.repeat(file_of_row, lengths)  # the file of each conflict
+        cols: Columns = {n.STEP: np.repeat(steps, lengths)}
+        for c in (n.HIGHER, n.LOWER, n.TARGET):
+            encoded = values[c].dictionary_encode()
+            names = encoded.dictionary.to_pylist()
+            lookup = np.full((len(files), max(len(names), 1)), -1, dtype=np.int64)
+            for i in members:
+                index = {rid: k for k, rid in enumerate(heads[i].ids)}
+                lookup[i, : len(names)] = [index.get(name, -1) for name in names]
+            robots = lookup[owner, encoded.indices.to_numpy(zero_copy_only=False)]
+            if (robots < 0).any():  # a robot id the file does not have: _conflict_table names it
+                raise _Anomaly(owner[robots < 0].tolist())
+            cols[c] = robots
+        for c in (n.TYPE, n.TEMPLATE):
+            cols[c] = values[c].to_numpy(zero_copy_only=False)
+        cols[n.N_CELLS_TOTAL] = np.asarray(values["n_cells"].to_numpy(zero_copy_only=False), dtype=np.int64)
+        cols[n.N_CELLS] = (
+            np.asarray(values["new_cells"].to_numpy(zero_copy_only=False), dtype=np.int64)
+            if has_new
+            else np.full(len(owner), MISSING_INT, dtype=np.int64)
+        )
+        first = np.searchsorted(owner, idx, side="left")
+        last = np.searchsorted(owner, idx, side="right")
+        for i, a, b in zip(members, first.tolist(), last.tolist(), strict=True):
+            out[i] = {c: v[a:b] for c, v in cols.items()}
+    return out
+
+
+def _bulk_planner(files: Sequence[_File], heads: list[_Head], T: npt.NDArray[np.int64]) -> list[Columns]:
+    """``_planner_table`` of every file: each source decoded once for all files and robots."""
+    value_cols = PLANNER_COLUMNS[3:]
+    bad: set[int] = set()
+    found: list[list[int]] = []  # per file: the robots with planner rows
+    for i, f in enumerate(files):
+        robots = []
+        for r, name in enumerate(heads[i].paths):
+            try:
+                present = [_one_batch(f, _planner_entity(name, m)) is not None for m in _PLANNER_SOURCES]
+            except _Anomaly:
+                bad.add(i)
+                break
+            if any(present):
+                robots.append(r)
+        found.append(robots)
+    if bad:
+        raise _Anomaly(bad)
+    blocks = np.array([len(r) for r in found], dtype=np.int64)
+    block0 = np.cumsum(blocks) - blocks  # first block of each file
+    rank = [{r: k for k, r in enumerate(robots)} for robots in found]
+    total = int((blocks * T).sum())
+    cols = {c: np.full(total, np.nan) for c in value_cols}
+    row0 = np.cumsum(blocks * T) - blocks * T  # first planner row of each file
+    for metric in _PLANNER_SOURCES:
+        rbs: list[pa.RecordBatch] = []
+        seg_file: list[int] = []
+        seg_block: list[int] = []
+        for i, f in enumerate(files):
+            for r, name in enumerate(heads[i].paths):
+                rb = _one_batch(f, _planner_entity(name, metric))
+                if rb is not None:
+                    rbs.append(rb)
+                    seg_file.append(i)
+                    seg_block.append(rank[i][r])
+        if not rbs:
+            continue
+        sf = np.array(seg_file, dtype=np.int64)
+        big, seg, _, steps = _segments(rbs, sf)
+        f_of = sf[seg]
+        ok = (steps >= 0) & (steps < T[f_of])
+        idx = (row0[f_of] + np.array(seg_block, dtype=np.int64)[seg] * T[f_of] + steps)[ok]
+        if metric is None:
+            names = [c for c in _PLANNER_FIELDS if big.schema.get_field_index(c) >= 0]
+            for c, values in _bulk_scalars(big, names, f_of).items():
+                cols[c][idx] = values[ok].astype(np.float64)
+        else:
+            values = _bulk_scalars(big, [_SCALARS], f_of)[_SCALARS][ok].astype(np.float64)
+            target = cols[metric]
+            fill = np.isnan(target[idx])  # expansions: D* rows win, the metric fills steps without them
+            target[idx[fill]] = values[fill]
+    f_p, local = _owners(blocks * T)
+    step = local % T[f_p]
+    robot_all = np.array([r for robots in found for r in robots], dtype=np.int64)
+    robot = robot_all[block0[f_p] + local // T[f_p]]
+    out: list[Columns] = []
+    for i in range(len(files)):
+        if not found[i]:
+            out.append({})
+            continue
+        a, b = int(row0[i]), int(row0[i] + blocks[i] * T[i])
+        table: Columns = {n.STEP: step[a:b], n.ROBOT: robot[a:b]}
+        table.update({c: cols[c][a:b] for c in value_cols})
+        out.append({c: table[c] for c in PLANNER_COLUMNS[1:]})
+    return out
 
 
 def _event_columns(p: Path, entity: str, e: _Entity, components: Sequence[str]) -> tuple[Columns, Any]:
@@ -539,13 +1037,19 @@ def _tables(raws: Sequence[_Raw]) -> dict[str, pd.DataFrame]:
 
 
 def _load_batch(batch: list[tuple[str, str]]) -> list[_Raw | RecordingError]:
-    out: list[_Raw | RecordingError] = []
-    for file, key in batch:
+    """Read (file, run key) pairs and decode them together; errors are returned in place of their run."""
+    out: list[_Raw | RecordingError | None] = [None] * len(batch)
+    read: list[_File] = []
+    where: list[int] = []
+    for k, (file, key) in enumerate(batch):
         try:
-            out.append(_read(file, key))
+            read.append(_gather(Path(file), key))
+            where.append(k)
         except RecordingError as exc:
-            out.append(exc)
-    return out
+            out[k] = exc
+    for k, item in zip(where, _decode_files(read), strict=True):
+        out[k] = item
+    return [x for x in out if x is not None]
 
 
 def combine(items: Iterable[_Raw | RecordingError]) -> Loaded:
@@ -565,21 +1069,63 @@ def combine(items: Iterable[_Raw | RecordingError]) -> Loaded:
     )  # fmt: skip
 
 
+POOL_MIN_SECONDS = 20.0
+"""Worker processes are started only for loads estimated to take longer than this in one process: each
+worker costs about half a second of CPU to start (imports) plus the pickling of what it read, and on
+shared CPUs it can be slower than one process even in wall time."""
+BATCH_SIZE = 32
+"""Files read and decoded together (one Arrow/numpy pass per kind of column; bounded so that progress
+moves and memory stays small)."""
+
+
+def usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def auto_workers(files_left: int, seconds_per_file: float) -> int:
+    """Worker processes worth starting for ``files_left`` files that take ``seconds_per_file`` of CPU each
+    here: 1 (none) unless the work is long and at least two CPUs are idle enough to take it."""
+    if files_left * seconds_per_file < POOL_MIN_SECONDS:
+        return 1
+    try:
+        others = max(os.getloadavg()[0] - 1.0, 0.0)  # the load average counts this process too
+    except OSError:  # pragma: no cover
+        others = 0.0
+    free = int(usable_cpus() - others)
+    return min(free, 8) if free >= 2 else 1
+
+
 def iter_load(
     files: Sequence[str | os.PathLike[str]],
     workers: int | None = None,
-    batch_size: int = 25,
+    batch_size: int = BATCH_SIZE,
     progress: Callable[[int], None] | None = None,
 ) -> list[_Raw | RecordingError]:
-    """Load files (in parallel when ``workers`` > 1), keeping input order; errors are returned, not raised."""
+    """Load files, keeping input order; errors are returned, not raised.
+
+    ``workers=None`` decides from measurement: the first batch is loaded here and timed, and the rest
+    goes to worker processes only if ``auto_workers`` says they pay. ``workers=1`` never starts any."""
     paths = [Path(f) for f in files]
     jobs = list(zip(map(str, paths), run_keys(paths), strict=True))
-    if workers is None:
-        workers = min(os.cpu_count() or 1, 8) if len(jobs) >= 4 * batch_size else 1
     batches = [jobs[i : i + batch_size] for i in range(0, len(jobs), batch_size)]
     out: list[_Raw | RecordingError] = []
-    if workers <= 1 or len(batches) <= 1:
-        for b in batches:
+    done = 0
+    if workers is None:
+        workers = 1
+        if len(batches) > 1 and usable_cpus() > 1:
+            t0 = time.process_time()
+            out.extend(_load_batch(batches[0]))
+            if progress:
+                progress(len(batches[0]))
+            done = 1
+            per_file = (time.process_time() - t0) / len(batches[0])
+            workers = auto_workers(len(jobs) - len(batches[0]), per_file)
+    rest = batches[done:]
+    if workers <= 1 or len(rest) <= 1:
+        for b in rest:
             out.extend(_load_batch(b))
             if progress:
                 progress(len(b))
@@ -587,7 +1133,7 @@ def iter_load(
     import multiprocessing as mp
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        for b, res in zip(batches, pool.map(_load_batch, batches), strict=True):
+        for b, res in zip(rest, pool.map(_load_batch, rest), strict=True):
             out.extend(res)
             if progress:
                 progress(len(b))

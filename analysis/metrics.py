@@ -18,7 +18,8 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from functools import lru_cache
 from typing import cast
 
@@ -42,11 +43,38 @@ def _require(df: pd.DataFrame, cols: list[str], what: str) -> None:
         raise ValueError(f"{what} table lacks column(s) {', '.join(missing)}")
 
 
+_PRESORTED: dict[int, list[pd.DataFrame | None]] = {}
+
+
+@contextmanager
+def presorted(steps: pd.DataFrame) -> Iterator[None]:
+    """Inside the block, ``sorted_steps`` of this very table is computed once and shared (``analyze``
+    runs five metrics on one table; none of them changes it or its sorted copy)."""
+    key = id(steps)
+    if key in _PRESORTED:  # nested
+        yield
+        return
+    _PRESORTED[key] = [steps, None]
+    try:
+        yield
+    finally:
+        _PRESORTED.pop(key, None)
+
+
 def sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
     """Steps sorted by (run, robot, step), checked to run 0..T without gaps for every robot.
 
     The checks matter because every metric below relies on row t+1 following row t of the same robot.
     """
+    shared = _PRESORTED.get(id(steps))
+    if shared is not None and shared[0] is steps:
+        if shared[1] is None:
+            shared[1] = _sorted_steps(steps)
+        return shared[1]
+    return _sorted_steps(steps)
+
+
+def _sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
     _require(steps, [n.RUN, n.ROBOT, n.STEP, n.X, n.Y], "steps")
     s = steps.sort_values([n.RUN, n.ROBOT, n.STEP], kind="stable").reset_index(drop=True)
     if s.empty:
@@ -147,39 +175,36 @@ def _distance_field_cached(
     gx, gy = goal
     if not (0 <= gx < width and 0 <= gy < height) or blocked[gy, gx]:
         return dist.reshape(height, width)
-    flat_blocked = blocked.ravel().tolist()
-    steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0)]
+    # The grid with a blocked border, flattened: neighbours are fixed offsets and need no bounds checks.
+    # Same relaxations in the same order as a plain Dijkstra on (x, y) (and shortest distances with
+    # floating-point sums are unique anyway), so the field is bit for bit the same.
+    pw = width + 2
+    free = np.zeros((height + 2, pw), dtype=bool)
+    free[1:-1, 1:-1] = ~blocked
+    ok = free.ravel().tolist()
+    corner = not corner_cutting  # a diagonal move needs both cells beside it free
+    moves = [(1, 1.0, 0, 0), (-1, 1.0, 0, 0), (pw, 1.0, 0, 0), (-pw, 1.0, 0, 0)]
     if connectivity == 8:
-        steps += [(1, 1, SQRT2), (1, -1, SQRT2), (-1, 1, SQRT2), (-1, -1, SQRT2)]
-    d = dist.tolist()
-    start = gy * width + gx
+        for dx, dy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            moves.append((dx + dy * pw, SQRT2, dx if corner else 0, dy * pw if corner else 0))
+    d = [math.inf] * len(ok)
+    start = (gy + 1) * pw + gx + 1
     d[start] = 0.0
     heap = [(0.0, start)]
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        du, u = heapq.heappop(heap)
+        du, u = pop(heap)
         if du > d[u]:
             continue
-        ux, uy = u % width, u // width
-        for dx, dy, c in steps:
-            vx, vy = ux + dx, uy + dy
-            if not (0 <= vx < width and 0 <= vy < height):
-                continue
-            v = vy * width + vx
-            if flat_blocked[v]:
-                continue
-            # moves are symmetric, so corner rules apply the same way from the goal outwards
-            if (
-                dx
-                and dy
-                and not corner_cutting
-                and (flat_blocked[uy * width + vx] or flat_blocked[vy * width + ux])
-            ):
+        for off, c, side1, side2 in moves:
+            v = u + off
+            if not ok[v] or (side1 and not (ok[u + side1] and ok[u + side2])):
                 continue
             nd = du + c
             if nd < d[v]:
                 d[v] = nd
-                heapq.heappush(heap, (nd, v))
-    out = np.array(d, dtype=np.float64).reshape(height, width)
+                push(heap, (nd, v))
+    out = np.array(d, dtype=np.float64).reshape(height + 2, pw)[1:-1, 1:-1].copy()
     out.setflags(write=False)
     return out
 
@@ -192,11 +217,16 @@ def distance_field(
     A plain Dijkstra of our own rather than the planner's D* Lite, so that ``deviation_vs_solo`` does not
     inherit a planner bug; cached because 1,000 runs of one scene share the same fields.
     """
+    return _distance_field_cached(
+        *_blocked(truth), (int(goal[0]), int(goal[1])), corner_cutting, connectivity
+    )
+
+
+def _blocked(truth: npt.ArrayLike) -> tuple[bytes, int, int]:
+    """A true map as the key of the distance-field cache: (obstacle mask bytes, height, width)."""
     blocked = np.ascontiguousarray(np.asarray(truth) != 0)
     h, w = blocked.shape
-    return _distance_field_cached(
-        blocked.tobytes(), h, w, (int(goal[0]), int(goal[1])), corner_cutting, connectivity
-    )
+    return blocked.tobytes(), h, w
 
 
 def _clean(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -286,12 +316,16 @@ def robot_metrics(
     solo = np.full(n_groups, np.nan)
     if maps is not None:
         per_run = settings_map(runs)
-        for i in range(n_groups):
-            run = str(out[n.RUN].iat[i])
-            if run not in maps:
+        blocked: dict[str, tuple[bytes, int, int] | None] = {}  # one map conversion per run, not per robot
+        for i, run_key in enumerate(out[n.RUN].to_numpy().tolist()):
+            run = str(run_key)
+            if run not in blocked:
+                blocked[run] = _blocked(maps[run]) if run in maps else None
+            key = blocked[run]
+            if key is None:
                 continue
             cc, conn = field_settings(per_run.get(run))
-            field = distance_field(maps[run], (int(gx[firsts[i]]), int(gy[firsts[i]])), cc, conn)
+            field = _distance_field_cached(*key, (int(gx[firsts[i]]), int(gy[firsts[i]])), cc, conn)
             h, w = field.shape
             if 0 <= sx[i] < w and 0 <= sy[i] < h:
                 solo[i] = field[sy[i], sx[i]]
@@ -312,6 +346,42 @@ def _add_planner(out: pd.DataFrame, planner: pd.DataFrame | None) -> pd.DataFram
         out[n.EXPANSIONS] = pd.array([pd.NA] * len(out), dtype="Int64")
         out[n.REPLAN_US] = np.nan
         return out
+    if not (
+        planner[n.EXPANSIONS].dtype in ("Int64", "int64")
+        and planner[n.ROBOT].dtype == out[n.ROBOT].dtype == np.int64
+        and (n.REPLAN_US not in planner.columns or planner[n.REPLAN_US].dtype == np.float64)
+    ):
+        return _add_planner_grouped(out, planner)
+    # Sums per robot with numpy, exactly as the grouped version computes them: counts and integer sums,
+    # and each robot's replan_us summed by numpy over its rows in table order, NaN as 0 (pandas' nansum).
+    rows = pd.MultiIndex.from_arrays([out[n.RUN], out[n.ROBOT]]).get_indexer(
+        pd.MultiIndex.from_arrays([planner[n.RUN], planner[n.ROBOT]])
+    )
+    valid = rows >= 0
+    g = rows[valid]
+    k = len(out)
+    expansions = planner[n.EXPANSIONS].to_numpy(dtype=np.int64, na_value=0)[valid]
+    replans = np.bincount(g, weights=expansions > 0, minlength=k).astype(np.int64)
+    total = np.zeros(k, dtype=np.int64)
+    np.add.at(total, g, expansions)
+    replan_us = np.full(k, np.nan)
+    if n.REPLAN_US in planner.columns and len(g):
+        order = np.argsort(g, kind="stable")
+        gs, us = g[order], planner[n.REPLAN_US].to_numpy(dtype=np.float64)[valid][order]
+        present = ~np.isnan(us)
+        filled = np.where(present, us, 0.0)
+        bounds = np.r_[0, np.flatnonzero(gs[1:] != gs[:-1]) + 1, len(gs)]
+        for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+            if present[a:b].any():  # sum(min_count=1)
+                replan_us[gs[a]] = filled[a:b].sum()
+    out[n.REPLANS] = pd.array(replans, dtype="Int64")
+    out[n.EXPANSIONS] = pd.array(total, dtype="Int64")
+    out[n.REPLAN_US] = replan_us
+    return out
+
+
+def _add_planner_grouped(out: pd.DataFrame, planner: pd.DataFrame) -> pd.DataFrame:
+    """``_add_planner`` for hand-made planner tables of other dtypes."""
     p = planner.copy()
     p["_replanned"] = p[n.EXPANSIONS].fillna(0) > 0
     if n.REPLAN_US not in p.columns:

@@ -1,7 +1,7 @@
 """Whole analyses of stored runs, and their tables for printing, JSON and side-by-side comparison.
 
-``analyze`` turns loaded tables into metric tables; ``analyze_files`` does load + analyze in worker
-processes (a batch of files each), because decoding .rrd files dominates and parallelises perfectly.
+``analyze`` turns loaded tables into metric tables (one vectorised pass over all runs); ``analyze_files``
+does load + analyze, loading in worker processes only when they pay.
 """
 
 from __future__ import annotations
@@ -11,9 +11,7 @@ import math
 import os
 import re
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,7 +19,7 @@ import pandas as pd
 from mrd.analysis import deadlocks as dl
 from mrd.analysis import metrics as m
 from mrd.analysis import names as n
-from mrd.analysis.load import Loaded, RecordingError, _load_batch, _Raw, combine, run_keys
+from mrd.analysis.load import BATCH_SIZE, Loaded, RecordingError, combine, iter_load
 
 from mrd.errors import MrdError
 from mrd.events import CONFLICT_KINDS
@@ -97,6 +95,11 @@ def analyze(loaded: Loaded, options: Options | None = None, *, solo: bool = True
             pd.DataFrame(columns=[n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.CELLS]),
             o,
         )
+    with m.presorted(lo.steps):
+        return _analyze(lo, o, solo)
+
+
+def _analyze(lo: Loaded, o: Options, solo: bool) -> Analysis:
     robot_table = m.robot_metrics(
         lo.steps,
         lo.robots,
@@ -142,11 +145,6 @@ def _in_run_order(run_table: pd.DataFrame) -> pd.DataFrame:
     return ordered.reset_index(drop=True)
 
 
-def _analyze_batch(args: tuple[list[tuple[str, str]], Options]) -> Analysis:
-    batch, options = args
-    return analyze(combine(_load_batch(batch)), options)
-
-
 def concat(parts: Sequence[Analysis], options: Options | None = None) -> Analysis:
     """Join analyses of disjoint sets of runs."""
     parts = list(parts)
@@ -184,36 +182,18 @@ def analyze_files(
     workers: int | None = None,
     batch_size: int | None = None,
     progress: Callable[[int], None] | None = None,
+    *,
+    solo: bool = True,
 ) -> Analysis:
-    """Load and analyse files; unreadable ones end up in ``skipped``.
+    """Load and analyse files; unreadable ones end up in ``skipped`` (``solo`` as in ``analyze``).
 
-    From 100 files on (or with ``workers`` > 1) batches go to worker processes that load *and* analyse,
-    so only small result tables travel back. Batches are large (default: 4 per worker, at least 50 files)
-    because every analysis pass has a fixed pandas cost of some tens of milliseconds.
+    Loading (decoding the .rrd files, nearly all of the time) uses worker processes only when they pay:
+    by default only for long loads with idle CPUs (``mrd.analysis.load.iter_load``), or ``workers`` of
+    them when asked. The analysis is one vectorised pass over all runs, in this process, so the result
+    does not depend on how the files were split up.
     """
-    o = options or Options()
-    paths = [Path(f) for f in files]
-    jobs = list(zip(map(str, paths), run_keys(paths), strict=True))
-    if workers is None:
-        workers = min(os.cpu_count() or 1, 8) if len(jobs) >= 100 else 1
-    if workers <= 1:
-        items: list[_Raw | RecordingError] = []
-        for job in jobs:
-            items.extend(_load_batch([job]))
-            if progress:
-                progress(1)
-        return analyze(combine(items), o)
-    size = batch_size or max(50, math.ceil(len(jobs) / (workers * 4)))
-    batches = [jobs[i : i + size] for i in range(0, len(jobs), size)]
-    parts: list[Analysis] = []
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        for b, res in zip(batches, pool.map(_analyze_batch, [(b, o) for b in batches]), strict=True):
-            parts.append(res)
-            if progress:
-                progress(len(b))
-    return concat(parts, o) if parts else analyze(combine([]), o)
+    items = iter_load(files, workers=workers, batch_size=batch_size or BATCH_SIZE, progress=progress)
+    return analyze(combine(items), options or Options(), solo=solo)
 
 
 # ---- output --------------------------------------------------------------------------------------------
@@ -235,20 +215,34 @@ def _plain(v: Any) -> Any:
     return v
 
 
+def _records_by_run(table: pd.DataFrame) -> dict[Any, list[dict[str, Any]]]:
+    """A table's rows as records, per run, in table order."""
+    out: dict[Any, list[dict[str, Any]]] = {}
+    if not table.empty:
+        for rec in table.to_dict("records"):
+            out.setdefault(rec[n.RUN], []).append(rec)
+    return out
+
+
 def to_json(a: Analysis) -> dict[str, Any]:
     """One object: ``runs`` (a summary per run, with robots and deadlocks) and ``skipped`` files."""
     runs_out: list[dict[str, Any]] = []
-    info = a.loaded.runs.set_index(n.RUN) if not a.loaded.runs.empty else pd.DataFrame()
-    robots_by_run = (
-        {k: g for k, g in a.robot_table.groupby(n.RUN, sort=False)} if not a.robot_table.empty else {}
-    )
-    dead_by_run = {k: g for k, g in a.deadlocks.groupby(n.RUN, sort=False)} if not a.deadlocks.empty else {}
+    # every table is turned into records once and split by run here (not filtered run by run: that was
+    # quadratic in the number of runs)
+    lo = a.loaded
+    files = dict(zip(lo.runs[n.RUN], lo.runs[n.FILE], strict=True)) if not lo.runs.empty else {}
+    ids_by_run: dict[Any, dict[Any, Any]] = {}
+    for run, robot, rid in zip(
+        lo.robots[n.RUN], lo.robots[n.ROBOT].tolist(), lo.robots[n.ROBOT_ID], strict=True
+    ):
+        ids_by_run.setdefault(run, {})[robot] = rid
+    robots_by_run = _records_by_run(a.robot_table)
+    dead_by_run = _records_by_run(a.deadlocks)
     for row in a.run_table.to_dict("records"):
         run = row[n.RUN]
-        ids = a.loaded.robots[a.loaded.robots[n.RUN] == run].set_index(n.ROBOT)[n.ROBOT_ID].to_dict()
-        r_info = info.loc[run] if run in info.index else {}
+        ids = ids_by_run.get(run, {})
         robots = []
-        for rr in robots_by_run.get(run, pd.DataFrame()).to_dict("records"):
+        for rr in robots_by_run.get(run, []):
             robots.append(
                 {
                     "id": ids.get(rr[n.ROBOT], str(rr[n.ROBOT])),
@@ -257,7 +251,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
                 }
             )
         deadlocks = []
-        for d in dead_by_run.get(run, pd.DataFrame()).to_dict("records"):
+        for d in dead_by_run.get(run, []):
             item: dict[str, Any] = {
                 n.KIND: d[n.KIND],
                 n.STEP: _plain(d[n.STEP]),
@@ -272,7 +266,7 @@ def to_json(a: Analysis) -> dict[str, Any]:
             deadlocks.append(item)
         runs_out.append(
             {
-                n.FILE: _plain(r_info.get(n.FILE)) if len(r_info) else None,
+                n.FILE: _plain(files[run]) if run in files else None,
                 n.RUN: run,
                 **{
                     c: _plain(row.get(c))
@@ -367,7 +361,11 @@ def _robot_names(robots: Iterable[int], ids: dict[int, str]) -> str:
     return ", ".join(str(ids.get(i, i)) for i in robots)
 
 
-def text_report(a: Analysis, per_robot_limit: int = 5) -> str:
+PER_ROBOT_LIMIT = 5
+"""``text_report`` lists robots, collisions and deadlocks run by run for at most this many runs."""
+
+
+def text_report(a: Analysis, per_robot_limit: int = PER_ROBOT_LIMIT) -> str:
     """Human-readable tables: one line per run; robots, collisions and deadlocks for a few runs."""
     parts = []
     rt = a.run_table

@@ -5,7 +5,8 @@ Run: ``python benchmarks/bench_analysis.py [--files 1000] [--scenes 20] [--repea
 ~20 distinct small paper scenes are recorded once (mrdstar, standard detail), then copied round-robin into
 ``--files`` files in a temporary folder, so the timing covers exactly what ``mrd analyze DIR`` does:
 decode every .rrd (RrdReader), compute every metric, run the validator and the three deadlock detectors.
-Each repeat starts a fresh process pool, so worker start-up (spawn + imports) is included. Besides wall
+With ``--workers N`` each repeat starts a fresh process pool, so worker start-up (spawn + imports) is
+included; by default ``analyze_files`` decides (for this size: one process). Besides wall
 time it prints the CPU time per run (this process plus its reaped workers, from getrusage), which does not
 depend on what else shares the machine.
 """

@@ -46,8 +46,17 @@ def fail(message: str, code: int = 2) -> typer.Exit:
     return typer.Exit(code)
 
 
-def _register() -> None:
-    # imported for their side effect of adding commands to ``app``
+_ALONE = {"analyze": "analyze", "compare": "analyze", "plot": "analyze"}
+"""Commands whose own module is all a call of them needs: ``mrd analyze`` then starts without importing
+the planners (numba and all), about 0.3 s of CPU."""
+
+
+def _register(command: str | None = None) -> None:
+    """Add the commands to ``app`` (modules register theirs when imported): all of them, or only the
+    module of ``command`` when that is one of ``_ALONE``."""
+    if command in _ALONE:
+        __import__(f"mrd.cli.{_ALONE[command]}")
+        return
     from mrd.cli import path as _path  # noqa: F401
 
     for name in ("run", "record", "analyze", "batch"):
@@ -74,7 +83,8 @@ def main(argv: list[str] | None = None) -> None:
     Typer's usage errors (a bad option value, an unknown option or command, a missing argument) are
     ``typer.TyperException``s carrying click's context. A command called without the arguments it needs
     (``mrd``, ``mrd batch``) raises one with an empty message after printing its help: status 2."""
-    _register()
+    args = sys.argv[1:] if argv is None else argv
+    _register(next((a for a in args if not a.startswith("-")), None))  # the root takes no option values
     try:
         code = app(args=argv, prog_name="mrd", standalone_mode=False)
     except typer.TyperException as exc:

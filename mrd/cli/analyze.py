@@ -74,7 +74,9 @@ def _files(paths: list[Path]) -> tuple[list[Path], set[Path]]:
     return files, set(explicit)
 
 
-def _run_analysis(paths: list[Path], options: Options | None = None, workers: int | None = None) -> Analysis:
+def _run_analysis(
+    paths: list[Path], options: Options | None = None, workers: int | None = None, *, solo: bool = True
+) -> Analysis:
     """Analyse files with a progress bar on a terminal; explicit bad files are fatal, others are warnings."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -100,6 +102,7 @@ def _run_analysis(paths: list[Path], options: Options | None = None, workers: in
                 options,
                 workers=workers,
                 progress=lambda k: bar.advance(task, k),
+                solo=solo,
             )
         except MrdError as exc:
             raise fail(str(exc)) from None
@@ -201,7 +204,7 @@ def analyze_command(
     ] = None,
 ) -> None:
     """Metrics of recorded runs: success, makespan, lengths, deviations, collisions, deadlocks."""
-    from mrd.analysis.report import Options, text_report, to_json
+    from mrd.analysis.report import PER_ROBOT_LIMIT, Options, analyze, text_report, to_json
 
     if stall_distance not in ("octile", "chebyshev", "geodesic"):
         raise fail(f"--stall-distance must be octile, chebyshev or geodesic, not {stall_distance!r}")
@@ -211,7 +214,12 @@ def analyze_command(
     options = Options(
         k=stall_k, distance=cast("Distance", stall_distance), max_period=max_period, min_visits=min_visits
     )
-    analysis = _run_analysis(paths, options, workers)
+    # The single-robot optimum (a Dijkstra per robot and goal) only shows in the tables written by --out,
+    # in the JSON and in the per-run robot tables of a short text report: the other outputs skip it.
+    solo = out is not None or fmt == Format.json
+    analysis = _run_analysis(paths, options, workers, solo=solo)
+    if not solo and fmt == Format.table and len(analysis.run_table) <= PER_ROBOT_LIMIT:
+        analysis = analyze(analysis.loaded, options)
     if out is not None:
         written = _write_tables(analysis.tables(), out, fmt)
         if fmt in (Format.parquet, Format.csv):
