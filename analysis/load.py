@@ -144,32 +144,31 @@ _COMPONENTS = sorted(
      _SENSED_CENTERS, _MAP_BUFFER, _MAP_FORMAT}
 )  # fmt: skip
 
-try:  # the SDK's native reader: what rr.chunk.RrdReader wraps, without importing all of rerun (~0.3 s)
-    import rerun_bindings as _bindings
-
-    _NATIVE_READER: Any = getattr(_bindings, "RrdReaderInternal", None)
-except ImportError:  # pragma: no cover - rerun-sdk 0.41 has it
-    _NATIVE_READER = None
-
-
 def _open(path: Path) -> Any:
-    """A reader of the file (opening reads its footer)."""
-    if _NATIVE_READER is not None:
-        return _NATIVE_READER(str(path))
-    import rerun as rr  # pragma: no cover
+    """A reader of the file (opening reads its footer), through the SDK's public ``rr.chunk.RrdReader``."""
+    import rerun as rr
 
-    return rr.chunk.RrdReader(str(path))  # pragma: no cover
+    return rr.chunk.RrdReader(str(path))
 
 
 def _chunks(reader: Any) -> list[Any]:
     """The analysed chunks of the file's first recording, decoded by the SDK (entities and components
     nobody reads are dropped before they are converted to Arrow)."""
-    if _NATIVE_READER is not None:
-        stream = reader.stream(store=None)
-        kept = stream.filter(content=_CONTENT, has_timeline=None, is_static=None, components=_COMPONENTS)
-    else:  # pragma: no cover
-        kept = reader.stream().filter(content=_CONTENT, components=_COMPONENTS)
-    return list(kept.to_chunks())
+    return list(reader.stream().filter(content=_CONTENT, components=_COMPONENTS).to_chunks())
+
+
+def _has_footer(path: Path) -> bool:
+    """Whether the file ends with an RRD footer (``schema.RRD_FOOTER_MAGIC`` and a 4-byte version), read
+    from its bytes: the writer writes it last, so a truncated or unfinished file has none."""
+    try:
+        with open(path, "rb") as fh:
+            size = fh.seek(0, os.SEEK_END)
+            if size < 12:
+                return False
+            fh.seek(size - 12)
+            return fh.read(8) == schema.RRD_FOOTER_MAGIC
+    except OSError:
+        return False
 
 
 class _Entity:
@@ -245,15 +244,15 @@ def _read_chunks(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, list[
 
     Static components are Python values, except the map's, which stay Arrow scalars (a map can have
     millions of cells)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the SDK warns on footer-less files: checked from the bytes below
         try:
             reader = _open(path)
         except Exception as exc:  # the SDK raises various types for garbage input
             raise RecordingError(path, f"not a readable .rrd file ({_short(exc, path)})") from None
-    # Opening reads the footer (manifest); the SDK only warns when there is none. A finished mrd file always
-    # has one (the recorder renames it into place after closing), so no footer = truncated or unfinished.
-    if any("no footer" in str(w.message) for w in caught):
+    # A finished mrd file always ends with a footer (the recorder writes it whole or not at all), so no
+    # footer = truncated or unfinished.
+    if not _has_footer(path):
         raise RecordingError(path, "truncated or unfinished recording: the file has no footer")
     try:
         static: dict[str, dict[str, Any]] = {}

@@ -10,6 +10,9 @@ SCHEMA_VERSION = 1
 READABLE_SCHEMA_VERSIONS = (1,)
 """What the reader accepts."""
 APPLICATION_ID = "mrd"
+RRD_FOOTER_MAGIC = b"RRF2FOOT"
+"""How an encoded ``.rrd`` ends (then a 4-byte format version): after its footer, the chunk manifest.
+The writer checks it on what Rerun encoded, the reader on what it reads (truncation)."""
 PROPERTY_GROUP = "mrd"
 PROPERTIES = f"/__properties/{PROPERTY_GROUP}"
 """Where Rerun keeps the recording properties of group ``PROPERTY_GROUP``."""

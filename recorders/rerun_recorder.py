@@ -228,10 +228,6 @@ def _heading_after(rs: RobotStep) -> int:
 # ---------------------------------------------------------------------- the recorder
 
 
-RRD_FOOTER_MAGIC = b"RRF2FOOT"
-"""How an encoded ``.rrd`` ends (then a 4-byte format version): after its footer, the chunk manifest."""
-
-
 def _write_whole(path: Path, data: bytes) -> None:
     """The encoded recording to ``path``, whole or not at all (``WriteError`` naming why).
 
@@ -239,7 +235,7 @@ def _write_whole(path: Path, data: bytes) -> None:
     sink writes in a thread that only logs a failed write, leaves a truncated file and, once that thread
     died, makes the next blocking flush hang forever (seen with a full disk and with a file-size limit).
     """
-    if data[-12:-4] != RRD_FOOTER_MAGIC:  # the manifest is the last thing encoded
+    if data[-12:-4] != schema.RRD_FOOTER_MAGIC:  # the manifest is the last thing encoded
         raise WriteError(f"{path.name}: Rerun returned an incomplete recording ({len(data)} bytes)")
     try:
         with tempfiles.atomic_file(path) as fh:

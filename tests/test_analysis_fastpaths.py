@@ -27,7 +27,7 @@ from mrd.analysis.report import analyze_files
 from mrd.recorders.base import record_run
 from mrd.recorders.rerun_recorder import RerunRecorder
 
-from mrd.scenario import load_scenario
+from mrd.scenario_files import load_scenario
 from mrd.simulate import run
 
 SCENES = [("paper/demo", "mrdstar"), ("paper/cst1-ne", "naive"), ("paper/four-robots-cross", "mrdstar")]
