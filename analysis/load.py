@@ -94,7 +94,7 @@ Columns = dict[str, Any]
 
 
 @dataclass
-class _Raw:
+class RawRun:
     """One decoded run before it becomes DataFrames: batches build one DataFrame per table, not per run."""
 
     run: str
@@ -314,7 +314,7 @@ def load_run(path: str | os.PathLike[str], run: str | None = None) -> RunData:
                    t["planner"], raw.truth, raw.sensed)  # fmt: skip
 
 
-def _read(path: str | os.PathLike[str], run: str | None = None) -> _Raw:
+def _read(path: str | os.PathLike[str], run: str | None = None) -> RawRun:
     item = _decode_files([_gather(Path(path), run)])[0]
     if isinstance(item, RecordingError):
         raise item
@@ -357,7 +357,7 @@ def _gather(p: Path, run: str | None = None) -> _File:
     return _File(p, run or p.stem, props, static, temporal)
 
 
-def _decode_files(files: Sequence[_File]) -> list[_Raw | RecordingError]:
+def _decode_files(files: Sequence[_File]) -> list[RawRun | RecordingError]:
     """Decode files, in order: all together (``_decode_bulk``), except those it finds unusual, which
     ``_decode_one`` decodes alone and either accepts or refuses with the reason."""
     if not files:
@@ -368,7 +368,7 @@ def _decode_files(files: Sequence[_File]) -> list[_Raw | RecordingError]:
         if len(files) == 1:
             return [_one_or_error(files[0])]
         if exc.files:  # known culprits: alone; the rest together again
-            out: list[_Raw | RecordingError | None] = [None] * len(files)
+            out: list[RawRun | RecordingError | None] = [None] * len(files)
             rest = [i for i in range(len(files)) if i not in exc.files]
             for i in exc.files:
                 out[i] = _one_or_error(files[i])
@@ -379,14 +379,14 @@ def _decode_files(files: Sequence[_File]) -> list[_Raw | RecordingError]:
         return _decode_files(files[:half]) + _decode_files(files[half:])
 
 
-def _one_or_error(f: _File) -> _Raw | RecordingError:
+def _one_or_error(f: _File) -> RawRun | RecordingError:
     try:
         return _decode_one(f)
     except RecordingError as exc:
         return exc
 
 
-def _decode_one(f: _File) -> _Raw:
+def _decode_one(f: _File) -> RawRun:
     try:
         return _decode(f.p, f.run, f.props, f.static, f.temporal)
     except RecordingError:
@@ -488,7 +488,7 @@ def _decode(
     props: dict[str, Any],
     static: dict[str, dict[str, Any]],
     temporal: dict[str, list[pa.RecordBatch]],
-) -> _Raw:
+) -> RawRun:
     """One file, robot by robot: the reference decoder (``_decode_bulk`` must agree with it), whose checks
     name the first problem of a file that is not a well-formed recording."""
     h = _head(p, props, static)
@@ -544,7 +544,7 @@ def _decode(
     tables = {
         "robots": robots, "steps": steps, "conflicts": conflicts, "escapes": escapes, "planner": planner,
     }  # fmt: skip
-    return _Raw(run, str(p), info, tables, h.truth, sensed)
+    return RawRun(run, str(p), info, tables, h.truth, sensed)
 
 
 def _sensed(temporal: dict[str, list[pa.RecordBatch]], width: int, height: int) -> npt.NDArray[np.bool_]:
@@ -662,7 +662,7 @@ def _bulk_scalars(
     return out
 
 
-def _decode_bulk(files: Sequence[_File]) -> list[_Raw]:
+def _decode_bulk(files: Sequence[_File]) -> list[RawRun]:
     """Decode many files with one Arrow/numpy pass per kind of column instead of one per robot and file.
 
     Exactly ``_decode``'s result for well-formed files; anything else (a missing or split entity, a file
@@ -684,7 +684,7 @@ def _one_batch(f: _File, entity: str) -> pa.RecordBatch | None:
     return batches[0]
 
 
-def _bulk(files: Sequence[_File]) -> list[_Raw]:
+def _bulk(files: Sequence[_File]) -> list[RawRun]:
     bad: set[int] = set()
     heads: list[_Head] = []
     infos: list[dict[str, Any]] = []
@@ -764,7 +764,7 @@ def _bulk(files: Sequence[_File]) -> list[_Raw]:
 
     planner = _bulk_planner(files, heads, T)
     conflicts_of = _bulk_conflicts(files, heads)
-    out: list[_Raw] = []
+    out: list[RawRun] = []
     for i, f in enumerate(files):
         h = heads[i]
         a, b = int(cell0[i]), int(cell0[i] + (T[i] + 1) * R[i])
@@ -783,7 +783,7 @@ def _bulk(files: Sequence[_File]) -> list[_Raw]:
             "robots": _robots_table(h), "steps": steps_t, "conflicts": conflicts, "escapes": escapes,
             "planner": planner[i],
         }  # fmt: skip
-        out.append(_Raw(f.run, str(f.p), infos[i], tables, h.truth, sensed))
+        out.append(RawRun(f.run, str(f.p), infos[i], tables, h.truth, sensed))
     if bad:
         raise _Anomaly(bad)
     return out
@@ -1006,7 +1006,7 @@ MISSING_INT = -1
 _STR_COLUMNS = {n.ACTION}
 
 
-def _tables(raws: Sequence[_Raw]) -> dict[str, pd.DataFrame]:
+def _tables(raws: Sequence[RawRun]) -> dict[str, pd.DataFrame]:
     """One DataFrame per table for many runs at once (a DataFrame per run would dominate the cost)."""
     out: dict[str, pd.DataFrame] = {}
     for name, cols in TABLE_COLUMNS.items():
@@ -1035,9 +1035,9 @@ def _tables(raws: Sequence[_Raw]) -> dict[str, pd.DataFrame]:
     return out
 
 
-def _load_batch(batch: list[tuple[str, str]]) -> list[_Raw | RecordingError]:
+def _load_batch(batch: list[tuple[str, str]]) -> list[RawRun | RecordingError]:
     """Read (file, run key) pairs and decode them together; errors are returned in place of their run."""
-    out: list[_Raw | RecordingError | None] = [None] * len(batch)
+    out: list[RawRun | RecordingError | None] = [None] * len(batch)
     read: list[_File] = []
     where: list[int] = []
     for k, (file, key) in enumerate(batch):
@@ -1051,9 +1051,9 @@ def _load_batch(batch: list[tuple[str, str]]) -> list[_Raw | RecordingError]:
     return [x for x in out if x is not None]
 
 
-def combine(items: Iterable[_Raw | RecordingError]) -> Loaded:
+def combine(items: Iterable[RawRun | RecordingError]) -> Loaded:
     """Concatenate decoded runs into tables (errors go to ``skipped``)."""
-    raws: list[_Raw] = []
+    raws: list[RawRun] = []
     skipped: list[RecordingError] = []
     for item in items:
         if isinstance(item, RecordingError):
@@ -1102,7 +1102,7 @@ def iter_load(
     workers: int | None = None,
     batch_size: int = BATCH_SIZE,
     progress: Callable[[int], None] | None = None,
-) -> list[_Raw | RecordingError]:
+) -> list[RawRun | RecordingError]:
     """Load files, keeping input order; errors are returned, not raised.
 
     ``workers=None`` decides from measurement: the first batch is loaded here and timed, and the rest
@@ -1110,7 +1110,7 @@ def iter_load(
     paths = [Path(f) for f in files]
     jobs = list(zip(map(str, paths), run_keys(paths), strict=True))
     batches = [jobs[i : i + batch_size] for i in range(0, len(jobs), batch_size)]
-    out: list[_Raw | RecordingError] = []
+    out: list[RawRun | RecordingError] = []
     done = 0
     if workers is None:
         workers = 1

@@ -197,7 +197,7 @@ def analyze_files(
 
 
 # ---- output --------------------------------------------------------------------------------------------
-def _plain(v: Any) -> Any:
+def plain_value(v: Any) -> Any:
     """JSON-safe scalar: NA/NaN -> None, numpy -> Python, inf kept as a string."""
     if v is None or v is pd.NA:
         return None
@@ -211,7 +211,7 @@ def _plain(v: Any) -> Any:
             return None
         return f if math.isfinite(f) else ("inf" if f > 0 else "-inf")
     if isinstance(v, tuple | list):
-        return [_plain(x) for x in v]
+        return [plain_value(x) for x in v]
     return v
 
 
@@ -246,30 +246,30 @@ def to_json(a: Analysis) -> dict[str, Any]:
             robots.append(
                 {
                     "id": ids.get(rr[n.ROBOT], str(rr[n.ROBOT])),
-                    "index": _plain(rr[n.ROBOT]),
-                    **{c: _plain(rr[c]) for c in ROBOT_JSON_COLS},
+                    "index": plain_value(rr[n.ROBOT]),
+                    **{c: plain_value(rr[c]) for c in ROBOT_JSON_COLS},
                 }
             )
         deadlocks = []
         for d in dead_by_run.get(run, []):
             item: dict[str, Any] = {
                 n.KIND: d[n.KIND],
-                n.STEP: _plain(d[n.STEP]),
+                n.STEP: plain_value(d[n.STEP]),
                 "robots": [ids.get(i, str(i)) for i in d[n.ROBOTS_INVOLVED]],
-                n.RESOLVED: _plain(d.get(n.RESOLVED)),
+                n.RESOLVED: plain_value(d.get(n.RESOLVED)),
             }
             for c in (n.PERIOD, n.DURATION, n.VISITS):
-                if _plain(d[c]) is not None:
-                    item[c] = _plain(d[c])
-            if _plain(d[n.CELL_X]) is not None:
-                item["cell"] = [_plain(d[n.CELL_X]), _plain(d[n.CELL_Y])]
+                if plain_value(d[c]) is not None:
+                    item[c] = plain_value(d[c])
+            if plain_value(d[n.CELL_X]) is not None:
+                item["cell"] = [plain_value(d[n.CELL_X]), plain_value(d[n.CELL_Y])]
             deadlocks.append(item)
         runs_out.append(
             {
-                n.FILE: _plain(files[run]) if run in files else None,
+                n.FILE: plain_value(files[run]) if run in files else None,
                 n.RUN: run,
                 **{
-                    c: _plain(row.get(c))
+                    c: plain_value(row.get(c))
                     for c in (
                         n.SCENARIO,
                         n.FAMILY,
@@ -284,12 +284,12 @@ def to_json(a: Analysis) -> dict[str, Any]:
                         n.SUM_OF_LENGTHS,
                     )
                 },
-                "n_robots": _plain(row.get(n.ROBOTS)),
-                n.COLLISIONS: {k: _plain(row.get(n.collision_col(k), 0)) for k in VIOLATION_KINDS},
-                "collisions_total": _plain(row.get(n.COLLISIONS, 0)),
-                n.CONFLICTS: {k: _plain(row.get(n.conflict_col(k), 0)) for k in CONFLICT_KINDS},
-                n.ESCAPES: _plain(row.get(n.ESCAPES, 0)),
-                n.UNRESOLVED: _plain(row.get(n.UNRESOLVED, 0)),
+                "n_robots": plain_value(row.get(n.ROBOTS)),
+                n.COLLISIONS: {k: plain_value(row.get(n.collision_col(k), 0)) for k in VIOLATION_KINDS},
+                "collisions_total": plain_value(row.get(n.COLLISIONS, 0)),
+                n.CONFLICTS: {k: plain_value(row.get(n.conflict_col(k), 0)) for k in CONFLICT_KINDS},
+                n.ESCAPES: plain_value(row.get(n.ESCAPES, 0)),
+                n.UNRESOLVED: plain_value(row.get(n.UNRESOLVED, 0)),
                 "deadlocks": deadlocks,
                 "robots": robots,
             }

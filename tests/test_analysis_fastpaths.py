@@ -45,7 +45,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     return paths
 
 
-def _same_raw(a: ld._Raw, b: ld._Raw) -> None:
+def _same_raw(a: ld.RawRun, b: ld.RawRun) -> None:
     assert (a.run, a.file) == (b.run, b.file)
     assert a.info == b.info
     assert np.array_equal(a.truth, b.truth) and np.array_equal(a.sensed, b.sensed)
@@ -128,7 +128,7 @@ def test_unusual_files_are_decoded_one_by_one_with_the_same_result(
     files = [recorded[0], reversed_moves, split, disagree, no_moves, recorded[1]]
     items = ld._load_batch([(str(p), p.stem) for p in files])
     for item, path in zip(items[1:3], files[1:3], strict=True):
-        assert isinstance(item, ld._Raw)
+        assert isinstance(item, ld.RawRun)
         ref = ld._decode_one(ld._gather(src, path.stem))  # the original file under this one's name
         ref.file = ref.info[ld.n.FILE] = str(path)
         _same_raw(item, ref)

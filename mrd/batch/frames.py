@@ -162,7 +162,7 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
         n.DESCRIPTION: start.description,
     }
     truth = np.array(start.truth, dtype=np.uint8, copy=True)
-    raw = ld._Raw(
+    raw = ld.RawRun(
         run,
         file,
         info,
@@ -175,7 +175,7 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
 
 def run_metrics_row(lo: Loaded) -> dict[str, Any]:
     """The run-level metrics of a one-run ``Loaded``, computed by ``mrd analyze``'s own function."""
-    from mrd.analysis.report import _plain, analyze
+    from mrd.analysis.report import analyze, plain_value
 
     row = analyze(lo, solo=False).run_table.iloc[0].to_dict()
-    return {k: _plain(v) for k, v in row.items()}
+    return {k: plain_value(v) for k, v in row.items()}

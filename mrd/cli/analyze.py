@@ -256,7 +256,7 @@ def compare_command(
     ] = None,
 ) -> None:
     """Two planners side by side (the paper's Tables 3 and 4), plus collisions and deadlocks."""
-    from mrd.analysis.report import _plain, compare, compare_text
+    from mrd.analysis.report import compare, compare_text, plain_value
 
     if fmt == Format.parquet and out is None:
         raise fail("--format parquet needs --out DIR")
@@ -299,7 +299,7 @@ def compare_command(
         typer.echo(f"wrote {len(written)} tables to {out}", err=fmt == Format.json)
     if fmt == Format.json:
         payload = {
-            k: [{c: _plain(v) for c, v in row.items()} for row in t.to_dict("records")]
+            k: [{c: plain_value(v) for c, v in row.items()} for row in t.to_dict("records")]
             for k, t in tables.items()
         }
         typer.echo(json.dumps(payload, indent=2))
