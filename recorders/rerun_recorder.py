@@ -98,6 +98,8 @@ CONFLICT_COLOR = (230, 40, 40)
 """Outline of a robot that got AUVs this step (a conflict marker)."""
 ESCAPE_COLOR = (250, 170, 0)
 """Outline of a robot that the escape layer moves this step."""
+UNREACHED_COLOR = (120, 120, 130)
+"""Outline, at the last step, of a robot that is not at its goal."""
 LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
@@ -112,7 +114,8 @@ heading arrow, its goal as a small dot, its planned path as a line.
 (artificial untraversable vertices, docs/auv-templates.md).
 
 **Markers**: a red outline is a robot that got AUVs from a conflict this step (the label names the rule),
-an amber one a robot that the escape layer moves.
+an amber one a robot that the escape layer moves; at the last step a grey one is a robot that did not reach
+its goal, labelled with why it stood still.
 
 Select a robot in the blueprint panel (`/robots/<id>`) to see its path, AUVs, moves and D* Lite keys.
 """
@@ -333,6 +336,8 @@ class RerunRecorder:
         self._sensed: set[Cell] = set()
         self._stopped: set[int] = set()
         self._marked = False
+        self._why_still = [""] * n
+        """Per robot: why it did not move at its latest step without a move ("" once it moves again)."""
         self._run = _RunRows()
         self._robots = [_RobotRows() for _ in range(n)]
         self._field_rows: dict[tuple[int, str], tuple[list[int], list[npt.NDArray[np.float32]]]] = {}
@@ -405,6 +410,10 @@ class RerunRecorder:
             b.mv_ty.append(ny)
             b.mv_action.append(rs.action)
             b.mv_reason.append(rs.wait_reason)
+            if rs.action == "move":
+                self._why_still[rs.robot] = ""
+            elif rs.action in ("wait", "stopped"):
+                self._why_still[rs.robot] = rs.wait_reason or rs.action
             b.mv_heading.append(rs.heading)
             if standard:
                 self._buffer_standard(t, rs, b)
@@ -430,9 +439,7 @@ class RerunRecorder:
         if self._standard:
             self._log(end.steps, f"run end: {end.status} after {end.steps} steps, "
                       f"{sum(end.reached)}/{self._n} robots at their goals", "INFO")  # fmt: skip
-        if self._marked:  # clear the last markers at step T
-            self._run.mark_steps.append(end.steps)
-            self._run.mark_n.append(0)
+        self._mark_unreached(end)
         self._flush(final=(end.steps, list(end.final_positions)))
         self._flush_fields()
         rec.send_property(
@@ -502,14 +509,15 @@ class RerunRecorder:
             static=True,
         )
         rec.log(schema.LEGEND, rr.TextDocument(LEGEND_TEXT, media_type="text/markdown"), static=True)
-        if not self._standard:
-            return
         rec.log(
             schema.MARKERS,
-            # labelled on the map only for a few robots: at 50 the labels cover the robots (hover shows them)
+            # labelled on the map only for a few robots: at 50 the labels cover the robots (hover shows them);
+            # the final step's "not at its goal" markers are labelled always
             rr.Boxes2D.from_fields(radii=0.08, show_labels=n <= LABEL_ROBOTS, draw_order=35.0),
             static=True,
         )
+        if not self._standard:
+            return
         rec.log(
             schema.HEADINGS,
             rr.Arrows2D.from_fields(class_ids=class_ids, show_labels=False, draw_order=31.0),
@@ -570,6 +578,25 @@ class RerunRecorder:
             run.sensed_n.append(len(known))
             run.sensed_x.extend(cell[0] for cell in known)
             run.sensed_y.extend(cell[1] for cell in known)
+
+    def _mark_unreached(self, end: RunEnd) -> None:
+        """At step T, at every detail level: a grey outline on each robot not at its goal, labelled with
+        why it stood still last (a failed run should not show robots sitting there with nothing said).
+        The row also clears the markers of step T-1."""
+        run, ids = self._run, self._ids
+        left = [i for i, ok in enumerate(end.reached) if not ok]
+        if not left and not self._marked:
+            return
+        run.mark_steps.append(end.steps)
+        run.mark_n.append(len(left))
+        for i in left:
+            x, y = end.final_positions[i]
+            why = self._why_still[i]
+            run.mark_x.append(x)
+            run.mark_y.append(y)
+            run.mark_label.append(f"{ids[i]} not at its goal" + (f" ({why})" if why else ""))
+            run.mark_rgba.append(rgba(UNREACHED_COLOR))
+        self._marked = False
 
     def _buffer_markers(self, t: int, record: StepRecord) -> None:
         """Outlines on the map: robots that got AUVs from a conflict (red) or that the escape layer moves
@@ -784,6 +811,12 @@ class RerunRecorder:
                 cols.add(schema.ESCAPES, Comp(key), strs(vals), counts)
             cols.add(schema.ESCAPES, Comp("plan_steps"), ints(e_plan), counts)
             cols.send(rec)
+        if run.mark_steps:  # every detail level (standard adds conflict/escape markers)
+            cols = Columns(run.mark_steps)
+            counts = _cell_boxes(cols, schema.MARKERS, run.mark_x, run.mark_y, 0.5, run.mark_n)
+            cols.add(schema.MARKERS, BOXES_COLORS, pa.array(run.mark_rgba, pa.uint32()), counts)
+            cols.add(schema.MARKERS, BOXES_LABELS, strs(run.mark_label), counts)
+            cols.send(rec)
         if standard:
             self._flush_sparse(rec)
         run.clear()
@@ -817,12 +850,6 @@ class RerunRecorder:
             counts = _cell_boxes(cols, schema.SENSED, run.sensed_x, run.sensed_y, 0.4, run.sensed_n)
             cols.add(schema.SENSED, BOXES_RADII, pa.array(np.full(k, 0.06, dtype=np.float32)), counts)
             cols.add(schema.SENSED, BOXES_COLORS, pa.array([rgba(SENSED_COLOR)] * k, pa.uint32()), counts)
-            cols.send(rec)
-        if run.mark_steps:
-            cols = Columns(run.mark_steps)
-            counts = _cell_boxes(cols, schema.MARKERS, run.mark_x, run.mark_y, 0.5, run.mark_n)
-            cols.add(schema.MARKERS, BOXES_COLORS, pa.array(run.mark_rgba, pa.uint32()), counts)
-            cols.add(schema.MARKERS, BOXES_LABELS, strs(run.mark_label), counts)
             cols.send(rec)
         if run.log_steps:
             cols = Columns(run.log_steps)

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -581,3 +582,22 @@ def test_full_detail_layout_has_g_and_rhs_views(tmp_path: Path) -> None:
         if "ViewBlueprint:class_identifier" in d:
             names.add((d["ViewBlueprint:display_name"][0][0], d["ViewBlueprint:class_identifier"][0][0]))
     assert {("g R1", "Tensor"), ("rhs R1", "Tensor"), ("Grid", "2D")} <= names
+
+
+def test_robots_left_short_of_their_goals_are_marked_with_why_at_every_detail(tmp_path: Path) -> None:
+    """A failed summary recording used to show robots sitting still with nothing saying why."""
+    from mrd.scenario_files import load_scenario as load
+
+    sc = replace(load("deadlock/door-1"), max_steps=30)
+    kept: list[Event] = []
+    path = tmp_path / "naive.rrd"
+    record_run(tee(iter_run(sc, "naive"), kept), RerunRecorder(path, detail="summary"))
+    end = kept[-1]
+    assert isinstance(end, RunEnd) and not all(end.reached)
+    (row,) = [r for r in rows(path, "/world/markers") if r["step"] == end.steps]
+    left = [i for i, ok in enumerate(end.reached) if not ok]
+    assert [cell_of(c) for c in row["Boxes2D:centers"]] == [end.final_positions[i] for i in left]
+    start = kept[0]
+    assert isinstance(start, RunStart)
+    for i, label in zip(left, row["Boxes2D:labels"], strict=True):
+        assert label.startswith(f"{start.robot_ids[i]} not at its goal (")  # with why it stood still
