@@ -49,12 +49,15 @@ def _map_frame(img: np.ndarray, width: int, height: int) -> tuple[float, float, 
 
 def _has_colour_at(img: np.ndarray, frame: tuple[float, float, float], cell: tuple[int, int],
                    rgb: tuple[int, int, int]) -> bool:  # fmt: skip
+    """The robot's disc (radius 0.35 cells) is drawn on the cell: most of a small window inside it, above
+    its label, has the robot's colour. A path line of that colour through the cell covers far less."""
     x0, y0, s = frame
-    cx, cy = x0 + (cell[0] + 0.5) * s, y0 + (cell[1] + 0.5) * s
-    r = max(2, int(0.25 * s))
+    cx, cy = x0 + (cell[0] + 0.5) * s, y0 + (cell[1] + 0.4) * s
+    r = max(2, int(0.15 * s))
     patch = img[int(cy) - r : int(cy) + r + 1, int(cx) - r : int(cx) + r + 1]
     # the viewer shades the discs: accept the robot's colour up to a moderate distance
-    return bool((np.abs(patch - np.array(rgb)).sum(axis=2) <= 90).any())
+    close = np.abs(patch - np.array(rgb)).sum(axis=2) <= 90
+    return bool(close.mean() >= 0.4)
 
 
 def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
