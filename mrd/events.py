@@ -113,6 +113,11 @@ class DStarKeys:
     rhs_start: float
 
 
+PATH_CAP = 64
+"""``RobotStep.planned_path`` holds at most this many cells: part of the event contract (planners cut
+their paths to it; a recorder may keep fewer), so that one step's events stay small on 1000-cell paths."""
+
+
 @dataclass(frozen=True)
 class RobotStep:
     robot: int
@@ -126,9 +131,9 @@ class RobotStep:
     ``blocked_by_robot`` (a planner that waits for a robot in the way), ..."""
     auvs: tuple[AuvCell, ...] = ()
     planned_path: tuple[Cell, ...] = ()
-    """The greedy path through the g-values after UpdatePath, from ``position``, capped in length; empty
-    for planning robots when the run was made with ``iter_run(plans=False)`` (no recorder that stores
-    paths: summary detail, batches without recordings, ``mrd run``)."""
+    """The greedy path through the g-values after UpdatePath, from ``position``, at most ``PATH_CAP``
+    cells; empty for planning robots when the run was made with ``iter_run(plans=False)`` (no recorder
+    that stores paths: summary detail, batches without recordings, ``mrd run``)."""
     discovered: tuple[Cell, ...] = ()
     """Cells this robot's sensors turned from unknown into known obstacles this step."""
     keys: DStarKeys | None = None

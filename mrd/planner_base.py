@@ -9,14 +9,11 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
-from mrd.events import ConflictEvent, EscapeEvent, RobotStep, StepRecord
+from mrd.events import PATH_CAP, ConflictEvent, EscapeEvent, RobotStep, StepRecord
 from mrd.grid import Cell
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED, RobotStatus
 from mrd.robot import RobotAgent
 from mrd.scenario import Scenario
-
-PATH_CAP = 64
-"""Planned paths in step records are cut to this many cells (the recording stays small)."""
 
 StepReport = tuple[tuple[Cell, ...], float, int]
 """Per planning robot: (cells discovered, seconds spent planning, expansions)."""

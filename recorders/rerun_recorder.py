@@ -35,11 +35,10 @@ import rerun_bindings
 
 from mrd import __version__, schema, tempfiles
 from mrd.errors import WriteError
-from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
+from mrd.events import PATH_CAP, RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
 from mrd.palette import robot_rgb
-from mrd.planner_base import PATH_CAP
 
 from .arrow_columns import (
     ARROWS_ORIGINS,

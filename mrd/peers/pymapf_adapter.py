@@ -28,11 +28,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mrd.errors import MrdError
-from mrd.events import Action, RobotStep, StepRecord
+from mrd.events import PATH_CAP, Action, RobotStep, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS, Heading, direction_of, snap_heading
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, RobotStatus
-from mrd.planner_base import PATH_CAP
 from mrd.scenario import RobotSpec, Scenario
 
 ALGORITHMS: dict[str, str] = {
