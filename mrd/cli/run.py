@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
-from itertools import pairwise
 from typing import Annotated, Any
 
 import typer
@@ -26,20 +24,30 @@ from mrd.cli.common import (
     with_overrides,
 )
 from mrd.errors import MrdError
-from mrd.events import ESCAPE_ACTIONS
+from mrd.events import ESCAPE_ACTIONS, Event
 from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import RunResult, run
 from mrd.validate import validate
 
 
 def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]:
-    """The JSON object of ``mrd run --json``."""
+    """The JSON object of ``mrd run --json``: moves, lengths and event counts from ``mrd analyze``'s own
+    metrics of the run (``mrd.batch.frames`` builds its tables from the events, no file), validation
+    from the validator. One definition of each number for ``run``, ``analyze`` and ``batch``."""
+    from mrd.analysis import names as n
+    from mrd.analysis.metrics import robot_metrics
+    from mrd.batch.frames import RunCollector
+
+    collector = RunCollector()
+    events: list[Event] = [result.start, *result.steps, result.end]
+    for ev in events:
+        collector.add(ev)
+    tables = collector.tables("run", model.connectivity)
+    per_robot = robot_metrics(tables.steps, tables.robots).set_index(n.ROBOT)
     trajs = result.trajectories
     report = validate(trajs, obstacles, model)
     robots = []
     for i, rid in enumerate(result.start.robot_ids):
-        t = trajs[i]
-        length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in pairwise(t))
         robots.append(
             {
                 "id": rid,
@@ -47,19 +55,13 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
                 "goal": list(result.start.goals[i]),
                 "reached": result.end.reached[i],
                 "no_path": i in result.end.no_path,
-                "moves": sum(1 for a, b in pairwise(t) if a != b),
-                "length": round(length, 9),
-                "trajectory": [list(c) for c in t],
+                "moves": int(per_robot.loc[i, n.MOVES]),
+                "length": round(float(per_robot.loc[i, n.LENGTH]), 9),
+                "trajectory": [list(c) for c in trajs[i]],
             }
         )
-    conflicts: dict[str, int] = {}
-    for rec in result.steps:
-        for c in rec.conflicts:
-            conflicts[c.kind] = conflicts.get(c.kind, 0) + 1
-    escapes: dict[str, int] = {}
-    for rec in result.steps:
-        for e in rec.escapes:
-            escapes[e.action] = escapes.get(e.action, 0) + 1
+    kinds = tables.conflicts[n.TYPE].value_counts() if len(tables.conflicts) else {}
+    actions = tables.escapes[n.ACTION].value_counts() if len(tables.escapes) else {}
     return {
         "scenario": result.start.scenario,
         "planner": result.start.planner,
@@ -67,8 +69,8 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
         "status": result.end.status,
         "robots": robots,
         "validation": report.counts(),
-        "conflicts": dict(sorted(conflicts.items())),
-        "escapes": {a: escapes[a] for a in ESCAPE_ACTIONS if a in escapes},
+        "conflicts": {str(k): int(v) for k, v in sorted(dict(kinds).items())},
+        "escapes": {a: int(actions[a]) for a in ESCAPE_ACTIONS if a in actions},
     }
 
 
