@@ -37,8 +37,6 @@ its current cell.
 
 from __future__ import annotations
 
-import time
-
 from mrd.auv import PAPER_READING, AuvTemplate, TemplateSet
 from mrd.conflicts import adjacent, classify, crossing, cst2
 from mrd.escape import STALL_STEPS, EscapeLayer, first_collision
@@ -197,14 +195,14 @@ class MRDStarLite(GridPlanner):
         for me in planning:
             if me.status != ACTIVE:
                 continue
-            t0 = time.perf_counter()
+            t0 = self.clock()
             e0 = me.dstar.expansions
             me.clear_temp()  # line 30
             discovered = me.sense(self.truth, self.scenario.sensing_radius)  # line 31
             me.dstar.update()
             if not me.dstar.has_path:
                 me.status = STOPPED
-                reports[me.index] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
+                reports[me.index] = (discovered, self.clock() - t0, me.dstar.expansions - e0)
                 continue
             if self.escaper is not None:
                 self.escaper.note_distance(me.index, me.dstar.path_cost, bool(discovered))
@@ -227,7 +225,7 @@ class MRDStarLite(GridPlanner):
                 # the lower-priority rules moved the next cell: check it against the higher ones again.
                 # Every adjacent lower robot's cell is an AUV by now, so no lower rule can be undone.
                 self._settle(me, higher, step, conflicts, True)
-            reports[me.index] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
+            reports[me.index] = (discovered, self.clock() - t0, me.dstar.expansions - e0)
         if self.escaper is not None:
             self._guard(step, escapes)
         return self.finish_step(step, reports, conflicts, wait_reason="no_path_auv", escapes=escapes)

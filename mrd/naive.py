@@ -9,8 +9,6 @@ so that recordings show what each robot avoided.
 
 from __future__ import annotations
 
-import time
-
 from mrd.events import StepRecord
 from mrd.planner import ACTIVE, STOPPED
 from mrd.planner_base import GridPlanner, StepReport
@@ -25,7 +23,7 @@ class NaivePlanner(GridPlanner):
         for me in self.robots:
             if me.status != ACTIVE:
                 continue
-            t0 = time.perf_counter()
+            t0 = self.clock()
             e0 = me.dstar.expansions
             me.clear_temp()
             discovered = me.sense(self.truth, self.scenario.sensing_radius)
@@ -37,5 +35,5 @@ class NaivePlanner(GridPlanner):
                     if j != me.index:
                         me.add_temp((cell,), "robot", j)
                 me.dstar.update()
-            reports[me.index] = (discovered, time.perf_counter() - t0, me.dstar.expansions - e0)
+            reports[me.index] = (discovered, self.clock() - t0, me.dstar.expansions - e0)
         return self.finish_step(step, reports, [], wait_reason="blocked_by_robot")

@@ -20,11 +20,18 @@ STOPPED: RobotStatus = "stopped"
 """``stopped``: the robot gave up (no path to its goal on what it knows); the run may end ``stuck``."""
 
 
+def no_clock() -> float:
+    """A clock that stands still: replan times are 0 unless the step loop gives the planner a clock."""
+    return 0.0
+
+
 class Planner(Protocol):
     """A multi-robot planner as the step loop drives it: ``decide`` then ``apply``, once per step."""
 
     capture_plans: bool
     """Fill ``RobotStep.planned_path`` (only a recorder at standard or full detail reads it)."""
+    clock: Callable[[], float]
+    """Seconds, for ``RobotStep.replan_us``: set by the step loop (the wall clock), never read otherwise."""
 
     def decide(self, step: int) -> StepRecord:
         """Every robot's move for this step (robots do not move until ``apply``)."""

@@ -7,11 +7,11 @@ chosen next cell); ``apply(record)`` then moves all robots at once (synchronous 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from mrd.events import PATH_CAP, ConflictEvent, EscapeEvent, RobotStep, StepRecord
 from mrd.grid import Cell
-from mrd.planner import ACTIVE, AT_GOAL, STOPPED, RobotStatus
+from mrd.planner import ACTIVE, AT_GOAL, STOPPED, RobotStatus, no_clock
 from mrd.robot import RobotAgent
 from mrd.scenario import Scenario
 
@@ -28,6 +28,9 @@ class GridPlanner(ABC):
     recorder at standard or full detail reads it, so ``iter_run(plans=False)`` turns it off."""
 
     def __init__(self, scenario: Scenario, capture_fields: bool = False) -> None:
+        self.clock: Callable[[], float] = no_clock
+        """Times each robot's search (``RobotStep.replan_us``); the step loop sets the wall clock, so the
+        planner itself never reads it (and a fixed clock makes every event deterministic)."""
         self.scenario = scenario
         self.truth = scenario.truth
         self.capture_fields = capture_fields

@@ -7,7 +7,8 @@ ends when every robot is at its goal or stopped (no path because of obstacles), 
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 from mrd.errors import MrdError
@@ -60,13 +61,19 @@ def make_planner(name: str, scenario: Scenario, capture_fields: bool = False) ->
 
 
 def iter_run(
-    scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False, plans: bool = True
+    scenario: Scenario,
+    planner: str = "mrdstar",
+    *,
+    capture_fields: bool = False,
+    plans: bool = True,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> Iterator[Event]:
     """The run as events. ``plans=False`` leaves ``RobotStep.planned_path`` empty for planning robots
     (nothing but a recorder at standard or full detail reads it, and it costs up to 64 argmins per robot
     and step); trajectories, conflicts and everything else are the same."""
     p = make_planner(planner, scenario, capture_fields)
     p.capture_plans = plans
+    p.clock = clock  # the only wall-clock reads of a run: its replan times (clock=lambda: 0.0 fixes them)
     yield RunStart(
         scenario=scenario.name,
         planner=planner,

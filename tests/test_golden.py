@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from mrd.events import StepRecord
 from mrd.scenario import Scenario
 from mrd.scenario_files import list_scenarios, load_scenario, movingai_scenario
 from mrd.simulate import run
@@ -64,3 +65,22 @@ def test_every_case_has_a_golden_fingerprint() -> None:
 @pytest.mark.parametrize(("key", "sc", "planner"), CASES, ids=[c[0] for c in CASES])
 def test_runs_are_exactly_the_golden_ones(key: str, sc: Scenario, planner: str) -> None:
     assert fingerprint(sc, planner) == EXPECTED[key]
+
+
+def test_a_fixed_clock_makes_every_event_deterministic() -> None:
+    """The step loop owns the clock: with one that stands still, two runs give equal events throughout
+    (replan times included), and the trajectories are those of the wall-clock run."""
+    from mrd.simulate import iter_run
+
+    sc = load_scenario("paper/demo")
+    a, b = (list(iter_run(sc, "mrdstar", clock=lambda: 0.0))[1:] for _ in range(2))  # RunStart holds arrays
+    assert a == b
+    assert all(rs.replan_us == 0.0 for ev in a if isinstance(ev, StepRecord) for rs in ev.robots)
+    timed = list(iter_run(sc, "mrdstar"))[1:]
+    assert [ev.robots for ev in timed if isinstance(ev, StepRecord)] != [
+        ev.robots for ev in a if isinstance(ev, StepRecord)
+    ]  # the wall clock shows up in replan_us...
+    assert run(sc, "mrdstar").trajectories == [  # ...and nowhere else
+        [sc.robots[i].start] + [ev.robots[i].next_position for ev in a if isinstance(ev, StepRecord)]
+        for i in range(len(sc.robots))
+    ]

@@ -24,6 +24,7 @@ Importing this module does not import pymapf; constructing a planner does.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,7 +32,7 @@ from mrd.errors import MrdError
 from mrd.events import PATH_CAP, Action, RobotStep, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS, Heading, direction_of, snap_heading
-from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, RobotStatus
+from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, RobotStatus, no_clock
 from mrd.scenario import RobotSpec, Scenario
 
 ALGORITHMS: dict[str, str] = {
@@ -300,6 +301,7 @@ class PymapfPlanner:
         self.scenario = scenario
         self.capture_fields = capture_fields  # accepted, but there are no g/rhs fields to capture
         self.capture_plans = True
+        self.clock: Callable[[], float] = no_clock  # replays a plan: no per-step searches to time
         self.name = planner
         self.solve_info = solve_with_pymapf(scenario, planner, time_limit=time_limit, seed=seed)
         plans = self.solve_info.paths or (None,) * len(scenario.robots)
