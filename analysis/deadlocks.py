@@ -58,7 +58,8 @@ COLUMNS = [
 ]  # fmt: skip
 
 
-def _frame(rows: list[dict[str, object]]) -> pd.DataFrame:
+def episodes_frame(rows: list[dict[str, object]]) -> pd.DataFrame:
+    """The deadlock-episode table (``COLUMNS``, nullable integer dtypes) of ``rows``; empty when none."""
     if not rows:
         return _empty_frame().copy()
     return _typed(pd.DataFrame(rows, columns=COLUMNS))
@@ -112,7 +113,7 @@ def stalls(
         raise ValueError(f"k must be at least 1, got {k}")
     s = _with_goals(sorted_steps(steps), robots)
     if s.empty:
-        return _frame([])
+        return episodes_frame([])
     first = _group_starts(s)
     last = np.r_[first[1:], True]
     d = _distances(s, distance, maps, runs)
@@ -141,7 +142,7 @@ def stalls(
                         n.CELL_Y: int(s[n.Y].iat[b]),
                     }
                 )
-    return _frame(rows)
+    return episodes_frame(rows)
 
 
 def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -253,7 +254,7 @@ def livelocks(
     s = sorted_steps(steps)
     rows: list[dict[str, object]] = []
     if s.empty:
-        return _frame(rows)
+        return episodes_frame(rows)
     first = _group_starts(s)
     group = np.cumsum(first) - 1
     starts = np.flatnonzero(first)
@@ -281,7 +282,7 @@ def livelocks(
                     n.DURATION: max(e[1] for e in ep) - t0,
                 }
             )
-    return _frame(rows)
+    return episodes_frame(rows)
 
 
 def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.DataFrame:
@@ -290,7 +291,7 @@ def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.Da
         raise ValueError(f"min_visits must be at least 2, got {min_visits}")
     s = sorted_steps(steps)
     if s.empty:
-        return _frame([])
+        return episodes_frame([])
     first = _group_starts(s)
     x, y = s[n.X].to_numpy(), s[n.Y].to_numpy()
     arrives = first.copy()
@@ -312,7 +313,7 @@ def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.Da
         }
         for r in hit.to_dict("records")
     ]
-    return _frame(rows)
+    return episodes_frame(rows)
 
 
 def _resolved(episodes: pd.DataFrame, steps: pd.DataFrame, robots: pd.DataFrame) -> list[bool]:
@@ -347,7 +348,7 @@ def detect(
     ]
     parts = [p for p in parts if not p.empty]
     if not parts:
-        return _frame([])
+        return episodes_frame([])
     out = pd.concat(parts, ignore_index=True)
     out[n.RESOLVED] = _resolved(out, steps, robots)
     order = {kind: i for i, kind in enumerate(n.DEADLOCK_KINDS)}

@@ -91,7 +91,7 @@ def analyze(loaded: Loaded, options: Options | None = None, *, solo: bool = True
             lo,
             empty,
             empty.copy(),
-            dl._frame([]),
+            dl.episodes_frame([]),
             pd.DataFrame(columns=[n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.CELLS]),
             o,
         )
