@@ -46,7 +46,8 @@ from mrd.errors import MrdError
 _CONTENT = [
     schema.PROPERTIES,
     schema.MAP,
-    schema.ROBOTS,
+    schema.ROBOTS,  # schema 1's positions
+    schema.POSITIONS,  # schema 2's
     schema.SENSED,
     f"{schema.ROBOTS_ROOT}/**",
     f"{schema.METRICS}/**",
@@ -273,6 +274,8 @@ def _read_chunks(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, list[
                 temporal.setdefault(entity, []).append(rb)
     except Exception as exc:
         raise RecordingError(path, f"not a readable .rrd file ({_short(exc, path)})") from None
+    if schema.POSITIONS in temporal:  # schema 2 keeps the positions batch outside /world: the same table
+        temporal[schema.ROBOTS] = temporal.pop(schema.POSITIONS)
     return static, temporal
 
 

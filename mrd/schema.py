@@ -5,9 +5,11 @@ they cannot drift apart."""
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 1
-"""What the writer writes."""
-READABLE_SCHEMA_VERSIONS = (1,)
+SCHEMA_VERSION = 2
+"""What the writer writes. 2: each robot's disc and heading arrow is its own entity ``/world/robots/<id>``
+(the viewer can select, hide and follow one robot); ``/world/headings`` is gone. What analysis reads is
+unchanged from 1, so the reader takes both."""
+READABLE_SCHEMA_VERSIONS = (1, 2)
 """What the reader accepts."""
 APPLICATION_ID = "mrd"
 RRD_FOOTER_MAGIC = b"RRF2FOOT"
@@ -20,8 +22,12 @@ PROPERTIES = f"/__properties/{PROPERTY_GROUP}"
 WORLD = "/world"
 MAP = "/world/map"
 ROBOTS = "/world/robots"
+"""Schema 1: every robot's position, N per step. Schema 2: the parent of the per-robot discs."""
+POSITIONS = "/positions"
+"""Schema 2: every robot's position, N per step, in one batch: what analysis reads. Outside ``/world`` so
+the grid view, which draws ``robot_disc`` per robot, does not draw every robot twice (a view that
+excluded an entity from its contents stopped loading data in the 0.41 viewer)."""
 GOALS = "/world/goals"
-HEADINGS = "/world/headings"
 SENSED = "/world/sensed"
 MARKERS = "/world/markers"
 """Conflict and escape markers on the map at their step (standard detail; optional entity of schema 1)."""
@@ -43,6 +49,11 @@ ROBOT_PARTS = ("move", "path", "auv", "belief", "dstar", "g", "rhs")
 def robot_entity(name: str, part: str) -> str:
     """``/robots/<name>/<part>``; ``name`` is the robot's entity-safe id."""
     return f"{ROBOTS_ROOT}/{name}/{part}"
+
+
+def robot_disc(name: str) -> str:
+    """``/world/robots/<name>``: one robot's disc (and, from standard detail, its heading arrow)."""
+    return f"{ROBOTS}/{name}"
 
 
 def metric_entity(name: str, metric: str) -> str:

@@ -43,6 +43,14 @@ class Comp:
 
 
 POINTS_POS = Comp.of("Points2D", "positions", "Position2D")
+POINTS_CLASS_IDS = Comp.of("Points2D", "class_ids", "ClassId")
+POINTS_LABELS = Comp.of("Points2D", "labels", "Text")
+POINTS_RADII = Comp.of("Points2D", "radii", "Radius")
+POINTS_DRAW_ORDER = Comp.of("Points2D", "draw_order", "DrawOrder")
+POINTS_SHOW_LABELS = Comp.of("Points2D", "show_labels", "ShowLabels")
+ARROWS_CLASS_IDS = Comp.of("Arrows2D", "class_ids", "ClassId")
+ARROWS_DRAW_ORDER = Comp.of("Arrows2D", "draw_order", "DrawOrder")
+ARROWS_SHOW_LABELS = Comp.of("Arrows2D", "show_labels", "ShowLabels")
 ARROWS_ORIGINS = Comp.of("Arrows2D", "origins", "Position2D")
 ARROWS_VECTORS = Comp.of("Arrows2D", "vectors", "Vector2D")
 BOXES_CENTERS = Comp.of("Boxes2D", "centers", "Position2D")

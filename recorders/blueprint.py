@@ -31,7 +31,9 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
     Summary recordings have no metrics or events, so they get the grid view alone.
     """
     # one entry per robot: view contents only match a whole path or a "/**" suffix, not "/robots/*/path"
-    grid_contents = ["+ /world/**"]
+    # the robots as drawn: one entity each (/world/robots/<id>); /world/robots itself holds all positions
+    # in one batch for analysis and is hidden, or every robot would be drawn twice
+    grid_contents = ["+ /world/**"] if detail != "summary" else ["+ /world/**", f"+ {schema.POSITIONS}"]
     for rid in robot_paths:
         grid_contents += [f"+ /robots/{rid}/path", f"+ /robots/{rid}/auv"]
     grid = rrb.Spatial2DView(

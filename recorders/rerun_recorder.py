@@ -41,7 +41,10 @@ from mrd.moves import DIRECTIONS
 from mrd.palette import robot_rgb
 
 from .arrow_columns import (
+    ARROWS_CLASS_IDS,
+    ARROWS_DRAW_ORDER,
     ARROWS_ORIGINS,
+    ARROWS_SHOW_LABELS,
     ARROWS_VECTORS,
     BOXES_CENTERS,
     BOXES_COLORS,
@@ -50,7 +53,12 @@ from .arrow_columns import (
     BOXES_RADII,
     LOG_LEVEL,
     LOG_TEXT,
+    POINTS_CLASS_IDS,
+    POINTS_DRAW_ORDER,
+    POINTS_LABELS,
     POINTS_POS,
+    POINTS_RADII,
+    POINTS_SHOW_LABELS,
     SCALARS,
     SERIES_COLORS,
     STRIP2,
@@ -465,13 +473,10 @@ class RerunRecorder:
         rec = self._rec
         assert rec is not None
         n = self._n
-        rec.log(
-            schema.WORLD,
-            rr.AnnotationContext(
-                [rr.AnnotationInfo(id=i, label=self._ids[i], color=robot_rgb(i)) for i in range(n)]
-            ),
-            static=True,
+        robot_classes = rr.AnnotationContext(
+            [rr.AnnotationInfo(id=i, label=self._ids[i], color=robot_rgb(i)) for i in range(n)]
         )
+        rec.log(schema.WORLD, robot_classes, static=True)
         rec.log(
             schema.MAP,
             rr.AnnotationContext(
@@ -485,17 +490,6 @@ class RerunRecorder:
             static=True,
         )
         class_ids = np.arange(n, dtype=np.uint16)
-        rec.log(
-            schema.ROBOTS,
-            rr.Points2D.from_fields(
-                class_ids=class_ids,
-                labels=self._ids,
-                radii=0.35,
-                draw_order=30.0,
-                show_labels=n <= LABEL_ROBOTS,
-            ),
-            static=True,
-        )
         rec.log(
             schema.GOALS,
             rr.Points2D(
@@ -515,13 +509,32 @@ class RerunRecorder:
             rr.Boxes2D.from_fields(radii=0.08, show_labels=n <= LABEL_ROBOTS, draw_order=35.0),
             static=True,
         )
+        show = n <= LABEL_ROBOTS
         if not self._standard:
+            # summary detail (batches): the positions batch is drawn as is, no per-robot copies (they
+            # double the file); the layout shows /positions
+            rec.log(schema.POSITIONS, robot_classes, static=True)
+            rec.log(
+                schema.POSITIONS,
+                rr.Points2D.from_fields(
+                    class_ids=class_ids, labels=self._ids, radii=0.35, draw_order=30.0, show_labels=show
+                ),
+                static=True,
+            )
             return
-        rec.log(
-            schema.HEADINGS,
-            rr.Arrows2D.from_fields(class_ids=class_ids, show_labels=False, draw_order=31.0),
-            static=True,
-        )
+        # one entity per robot (schema 2): its disc and heading arrow, so a robot can be selected
+        static = Columns(None)
+        for i, name in enumerate(self._names):
+            disc = schema.robot_disc(name)
+            static.add(disc, POINTS_CLASS_IDS, pa.array([i], pa.uint16()))
+            static.add(disc, POINTS_LABELS, strs([self._ids[i]]))
+            static.add(disc, POINTS_RADII, pa.array([0.35], pa.float32()))
+            static.add(disc, POINTS_DRAW_ORDER, pa.array([30.0], pa.float32()))
+            static.add(disc, POINTS_SHOW_LABELS, pa.array([show], pa.bool_()))
+            static.add(disc, ARROWS_CLASS_IDS, pa.array([i], pa.uint16()))
+            static.add(disc, ARROWS_DRAW_ORDER, pa.array([31.0], pa.float32()))
+            static.add(disc, ARROWS_SHOW_LABELS, pa.array([False], pa.bool_()))
+        static.send(rec)
 
     # ------------------------------------------------------------------ buffering
 
@@ -707,12 +720,22 @@ class RerunRecorder:
         at_pos = Columns(pos_steps)
         per_row = at_pos.offsets([n] * len(pos_steps))
         xy = centres(pos_x, pos_y)
-        at_pos.add(schema.ROBOTS, POINTS_POS, vec2(xy), per_row)
+        at_pos.add(schema.POSITIONS, POINTS_POS, vec2(xy), per_row)
+        # per robot (what the viewer draws): its own arrays, not slices of one (Rerun reads a plain column
+        # that is a slice with an offset wrongly: nothing was drawn)
+        if standard:
+            rows = len(pos_steps)
+            robot_xy = xy.reshape(rows, n, 2)
+            vectors = np.asarray(DIRECTIONS, dtype=np.float32)[np.asarray(heading, dtype=np.int64) % 8]
+            arrows = (vectors * np.float32(HEADING_LENGTH)).reshape(rows, n, 2)
+            for i, name in enumerate(self._names):
+                disc = schema.robot_disc(name)
+                own = vec2(robot_xy[:, i])
+                at_pos.add(disc, POINTS_POS, own)
+                at_pos.add(disc, ARROWS_ORIGINS, own)
+                at_pos.add(disc, ARROWS_VECTORS, vec2(arrows[:, i]))
         robots = self._robots
         if standard:
-            vectors = np.asarray(DIRECTIONS, dtype=np.float32)[np.asarray(heading, dtype=np.int64) % 8]
-            at_pos.add(schema.HEADINGS, ARROWS_ORIGINS, vec2(xy), per_row)
-            at_pos.add(schema.HEADINGS, ARROWS_VECTORS, vec2(vectors * np.float32(HEADING_LENGTH)), per_row)
             extra = [0] if final is not None else []  # the empty row at step T
             # one Arrow array per field for all robots, cut into zero-copy slices: ~10x fewer conversions
             n_auv = [len(b.auv_x) for b in robots]

@@ -119,7 +119,7 @@ def test_unusual_files_are_decoded_one_by_one_with_the_same_result(
         src, reversed_moves, "/robots/R1/move", lambda rb: rb.take(pa.array(range(rb.num_rows - 1, -1, -1)))
     )
     split = tmp_path / "split.rrd"  # positions in two chunks, the later steps first: valid
-    _rewrite(src, split, "/world/robots", lambda rb: [rb.slice(3), rb.slice(0, 3)])
+    _rewrite(src, split, "/positions", lambda rb: [rb.slice(3), rb.slice(0, 3)])
     disagree = tmp_path / "disagree.rrd"
     _rewrite(src, disagree, "/robots/R2/move", _shift_from_x)
     no_moves = tmp_path / "no-moves.rrd"

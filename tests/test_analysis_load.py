@@ -147,7 +147,7 @@ def _plain_rerun(path: Path) -> None:
 def _future_schema(path: Path) -> None:
     rec = rr.RecordingStream("mrd", recording_id="future")
     rec.save(str(path))
-    rec.send_property("mrd", rr.AnyValues(schema_version=np.int64(2), scenario="x", status="solved"))
+    rec.send_property("mrd", rr.AnyValues(schema_version=np.int64(99), scenario="x", status="solved"))
     rec.disconnect()
 
 
@@ -159,7 +159,7 @@ def _future_schema(path: Path) -> None:
         (lambda p, good: p.write_bytes(np.random.default_rng(0).bytes(4096)), "not a readable"),
         (lambda p, good: p.write_bytes(b""), "not a readable"),
         (lambda p, good: _plain_rerun(p), "not an mrd recording"),
-        (lambda p, good: _future_schema(p), "schema version 2"),
+        (lambda p, good: _future_schema(p), "schema version 99"),
     ],
 )
 def test_bad_files_raise_a_recording_error_naming_the_file(

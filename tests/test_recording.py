@@ -115,14 +115,16 @@ def test_demo_scene_exercises_the_schema(demo: tuple[Path, RunResult]) -> None:
 def test_positions_at_every_step_equal_the_trajectories(demo: tuple[Path, RunResult]) -> None:
     path, res = demo
     T = res.end.steps
-    pos = rows(path, "/world/robots", "Points2D:positions")
+    pos = rows(path, "/positions", "Points2D:positions")  # what analysis reads
     assert [r["step"] for r in pos] == list(range(T + 1))
     trajs = res.trajectories
     for r in pos:
         cells = [cell_of(p) for p in r["Points2D:positions"]]
         assert cells == [tuple(traj[r["step"]]) for traj in trajs]
-    labels = static_values(path, "/world/robots")["Points2D:labels"]
-    assert labels == list(res.start.robot_ids)
+    for i, rid in enumerate(res.start.robot_ids):  # what the viewer draws: one entity per robot
+        disc = rows(path, f"/world/robots/{rid}", "Points2D:positions")
+        assert [cell_of(r["Points2D:positions"][0]) for r in disc] == [tuple(c) for c in trajs[i]]
+        assert static_values(path, f"/world/robots/{rid}")["Points2D:labels"] == [rid]
 
 
 def test_moves_at_every_step(demo: tuple[Path, RunResult]) -> None:
@@ -216,7 +218,7 @@ def test_map_and_properties(demo: tuple[Path, RunResult]) -> None:
     assert (buf == res.start.truth).all() and (buf == 2).any()
     props = static_values(path, "/__properties/mrd")
     assert props["scenario"] == ["paper/demo"] and props["planner"] == ["mrdstar"]
-    assert props["schema_version"] == [1] and props["robot_ids"] == list(res.start.robot_ids)
+    assert props["schema_version"] == [2] and props["robot_ids"] == list(res.start.robot_ids)
     assert props["starts"] == [v for c in res.start.starts for v in c]
     assert props["status"] == [res.end.status] and props["steps"] == [res.end.steps]
     assert props["reached"] == list(res.end.reached)
@@ -298,7 +300,8 @@ def test_summary_has_positions_moves_and_events_only(tmp_path: Path) -> None:
     assert events == {"/events/conflicts"}  # no log; no escapes in this scene
     assert not any(p.endswith("/dstar") or p.startswith("/metrics") for p in paths)
     assert not any(p.endswith(("/auv", "/path")) for p in paths)
-    assert len(rows(path, "/world/robots", "Points2D:positions")) == res.end.steps + 1
+    assert not any(p.startswith("/world/robots/") for p in paths)  # batches: no per-robot copies
+    assert len(rows(path, "/positions", "Points2D:positions")) == res.end.steps + 1
     for rid in res.start.robot_ids:
         assert len(rows(path, f"/robots/{rid}/move", "action")) == res.end.steps
 
@@ -337,7 +340,7 @@ def test_many_blocks_of_steps_read_back_identically(tmp_path: Path, flush_every:
     path = tmp_path / "blocks.rrd"
     res = record("paper/demo", path, flush_every=flush_every)
     assert res.end.steps == 16
-    pos = rows(path, "/world/robots", "Points2D:positions")
+    pos = rows(path, "/positions", "Points2D:positions")
     assert [[cell_of(p) for p in r["Points2D:positions"]] for r in pos] == [
         [tuple(t[k]) for t in res.trajectories] for k in range(res.end.steps + 1)
     ]
@@ -395,9 +398,9 @@ def test_tiny_run_exact_values(tmp_path: Path) -> None:
     assert [r["x"] for r in rows(path, "/robots/A/auv", "x")] == [[], [], [], []]
     sensed = rows(path, "/world/sensed", "Boxes2D:centers")
     assert [(r["step"], [cell_of(c) for c in r["Boxes2D:centers"]]) for r in sensed] == [(1, [(3, 2)])]
-    heads = rows(path, "/world/headings", "Arrows2D:vectors")
+    heads = rows(path, "/world/robots/b_2", "Arrows2D:vectors")
     assert len(heads) == 4
-    vx, vy = heads[-1]["Arrows2D:vectors"][1]  # b/2 ends moving west
+    vx, vy = heads[-1]["Arrows2D:vectors"][0]  # b/2 ends moving west
     assert vx < 0 and vy == 0
 
 
@@ -408,7 +411,7 @@ def test_zero_step_run(tmp_path: Path) -> None:
     end = RunEnd(steps=0, final_positions=start.starts, reached=(True, True), status="solved")
     path = tmp_path / "zero.rrd"
     record_run(iter([start, end]), RerunRecorder(path))
-    assert [r["step"] for r in rows(path, "/world/robots", "Points2D:positions")] == [0]
+    assert [r["step"] for r in rows(path, "/positions", "Points2D:positions")] == [0]
     assert rows(path, "/robots/A/move") == [] and rows(path, "/robots/A/auv", "x")[0]["x"] == []
     assert static_values(path, "/__properties/mrd")["steps"] == [0]
 
@@ -489,7 +492,7 @@ def test_cli_movingai_input(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     props = static_values(out, "/__properties/mrd")
     assert props["robot_ids"] == ["R1", "R2", "R3"] and props["width"] == [32] and props["status"]
-    assert len(rows(out, "/world/robots", "Points2D:positions")) == props["steps"][0] + 1
+    assert len(rows(out, "/positions", "Points2D:positions")) == props["steps"][0] + 1
 
 
 def test_cli_errors_are_one_line(
@@ -565,10 +568,10 @@ def test_markers_outline_the_robots_of_each_steps_conflicts_and_escapes(tmp_path
 def test_robot_labels_are_drawn_only_for_a_few_robots(tmp_path: Path) -> None:
     few = tmp_path / "few.rrd"
     record("paper/crowding-fig38", few)
-    assert static_values(few, "/world/robots")["Points2D:show_labels"] == [True]
+    assert static_values(few, "/world/robots/R1")["Points2D:show_labels"] == [True]
     many = tmp_path / "many.rrd"
     record("deadlock/room-8x8-20", many)
-    assert static_values(many, "/world/robots")["Points2D:show_labels"] == [False]
+    assert static_values(many, "/world/robots/R20")["Points2D:show_labels"] == [False]
 
 
 def test_full_detail_layout_has_g_and_rhs_views(tmp_path: Path) -> None:

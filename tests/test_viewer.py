@@ -89,10 +89,11 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
 
 
 @needs_viewer
-def test_the_demo_as_the_viewer_draws_it(tmp_path: Path) -> None:
+@pytest.mark.parametrize("detail", ["standard", "summary"])  # one entity per robot / the positions batch
+def test_the_demo_as_the_viewer_draws_it(tmp_path: Path, detail: str) -> None:
     sc = load_scenario("paper/demo")
     rrd = tmp_path / "demo.rrd"
-    record_run(iter(_events(sc)), RerunRecorder(rrd))
+    record_run(iter(_events(sc)), RerunRecorder(rrd, detail=detail))
     _check_run(tmp_path, run(sc), rrd)
 
 
