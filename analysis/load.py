@@ -155,7 +155,9 @@ def _open(path: Path) -> Any:
 def _chunks(reader: Any) -> list[Any]:
     """The analysed chunks of the file's first recording, decoded by the SDK (entities and components
     nobody reads are dropped before they are converted to Arrow)."""
-    return list(reader.stream().filter(content=_CONTENT, components=_COMPONENTS).to_chunks())
+    # through the footer's manifest: only the chunks asked for are decoded (a sequential scan decodes every
+    # chunk, and Rerun 0.41 aborts the process on some damaged ones: a fuzz case)
+    return list(reader.store().stream().filter(content=_CONTENT, components=_COMPONENTS).to_chunks())
 
 
 def _has_footer(path: Path) -> bool:
