@@ -3,7 +3,9 @@
     python -m tests.fuzz --cases 10000          # the --long corpus of issue 14
     python -m tests.fuzz --replay 1234          # one case again, its stderr shown
 
-Failing cases are saved under --save (default .fuzz-failures/). Exit status 1 if any case failed.
+Failing cases are saved under --save (default .fuzz-failures/), files included: that folder is the exact
+reproducer (``--replay SEED`` regenerates the case, but the damaged recordings of the ``rrd`` surface
+start from recordings made afresh, whose random ids shift the bytes). Exit status 1 if any case failed.
 """
 
 from __future__ import annotations

@@ -58,14 +58,16 @@ def test_the_harness_catches_hangs_and_memory(tmp_path: Path) -> None:
     assert out.kind in OK_KINDS, out  # the FIFO is refused, not read (it used to hang)
 
 
-def test_a_damaged_recording_that_made_rerun_abort_the_process() -> None:
-    """Seed 8168 (a damaged .rrd) killed `mrd analyze` with SIGABRT inside Rerun's Arrow decoder, which no
-    Python handler can catch; analysis now decodes only the chunks it reads. Run in a subprocess, so that
-    an abort fails this test instead of killing the test session."""
+def test_a_damaged_recording_that_made_rerun_abort_the_process(tmp_path: Path) -> None:
+    """A damaged .rrd from the long fuzz run (cases/rerun-abort.rrd) killed `mrd analyze` with SIGABRT inside
+    Rerun's Arrow decoder, which no Python handler can catch; analysis now decodes only the chunks it
+    reads. Run in a subprocess, so that an abort fails this test instead of killing the test session."""
     import subprocess
     import sys
 
     repo = Path(__file__).resolve().parents[2]
-    r = subprocess.run([sys.executable, "-m", "tests.fuzz", "--replay", "8168", "--save", ".fuzz-failures"],
-                       cwd=repo, capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    case = Path(__file__).parent / "cases" / "rerun-abort.rrd"
+    r = subprocess.run([sys.executable, "-c", "from mrd.cli import main; main()", "analyze", str(case)],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "PYTHONPATH": str(repo)})  # fmt: skip
+    assert r.returncode in (0, 2), (r.returncode, r.stderr[-2000:])
