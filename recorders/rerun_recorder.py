@@ -21,6 +21,7 @@ import json
 import os
 import re
 import uuid
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
@@ -107,6 +108,8 @@ ESCAPE_COLOR = (250, 170, 0)
 """Outline of a robot that the escape layer moves this step."""
 UNREACHED_COLOR = (120, 120, 130)
 """Outline, at the last step, of a robot that is not at its goal."""
+TRAIL_STEPS = 6
+"""Cells per trail: where a robot was over its last few steps (longer trails tangle at 50 robots)."""
 LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
@@ -119,6 +122,9 @@ heading arrow, its goal as a small dot, its planned path as a line.
 
 **AUVs**: translucent squares in a robot's colour are cells blocked *for that robot* this step
 (artificial untraversable vertices, docs/auv-templates.md).
+
+**Trails and windows**: a darker line behind a robot is where it was over its last steps; a thin square
+in its colour is its sensing window (up to 16 robots).
 
 **Markers**: a red outline is a robot that got AUVs from a conflict this step (the label names the rule),
 an amber one a robot that the escape layer moves; at the last step a grey one is a robot that did not reach
@@ -338,11 +344,15 @@ class RerunRecorder:
         self._order = list(range(n))
         self._rgba = [rgba(robot_rgb(i)) for i in range(n)]
         self._auv_rgba = [rgba((*robot_rgb(i), 220)) for i in range(n)]
+        self._sense_rgba = [rgba((*robot_rgb(i), 70)) for i in range(n)]
+        self._trail_rgba = [rgba((*robot_rgb(i), 110)) for i in range(n)]
         self._last_step = -1
         self._last_headings: list[int] = [0] * n
         self._sensed: set[Cell] = set()
         self._stopped: set[int] = set()
         self._marked = False
+        self._radius = int(start.sensing_radius)
+        self._trail: list[deque[tuple[float, float]]] = [deque(maxlen=TRAIL_STEPS) for _ in range(n)]
         self._why_still = [""] * n
         """Per robot: why it did not move at its latest step without a move ("" once it moves again)."""
         self._run = _RunRows()
@@ -734,6 +744,29 @@ class RerunRecorder:
                 at_pos.add(disc, POINTS_POS, own)
                 at_pos.add(disc, ARROWS_ORIGINS, own)
                 at_pos.add(disc, ARROWS_VECTORS, vec2(arrows[:, i]))
+            if n <= LABEL_ROBOTS:  # sensing windows: a square per robot (at 50 robots they cover the map)
+                half = np.full((len(xy), 2), self._radius + 0.5, dtype=np.float32)
+                sense_rgba = pa.array(np.tile(np.asarray(self._sense_rgba, np.uint32), rows))
+                at_pos.add(schema.SENSING, BOXES_CENTERS, vec2(xy), per_row)
+                at_pos.add(schema.SENSING, BOXES_HALF, vec2(half), per_row)
+                at_pos.add(schema.SENSING, BOXES_COLORS, sense_rgba, per_row)
+            # trails: each robot's last TRAIL_STEPS cells (the history carries over flushes)
+            pts: list[tuple[float, float]] = []
+            sizes: list[int] = []
+            for t in range(rows):
+                for i in range(n):
+                    trail = self._trail[i]
+                    trail.append((float(robot_xy[t, i, 0]), float(robot_xy[t, i, 1])))
+                    pts.extend(trail)
+                    sizes.append(len(trail))
+            offsets = np.zeros(len(sizes) + 1, dtype=np.int32)
+            np.cumsum(np.asarray(sizes, dtype=np.int32), out=offsets[1:])
+            strips = pa.ListArray.from_arrays(
+                pa.array(offsets, type=pa.int32()), vec2(np.asarray(pts, dtype=np.float32)), type=STRIP2
+            )
+            at_pos.add(schema.TRAILS, STRIPS, strips, per_row)
+            at_pos.add(schema.TRAILS, STRIPS_COLORS,
+                       pa.array(np.tile(np.asarray(self._trail_rgba, np.uint32), rows)), per_row)  # fmt: skip
         robots = self._robots
         if standard:
             extra = [0] if final is not None else []  # the empty row at step T

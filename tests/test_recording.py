@@ -604,3 +604,20 @@ def test_robots_left_short_of_their_goals_are_marked_with_why_at_every_detail(tm
     assert isinstance(start, RunStart)
     for i, label in zip(left, row["Boxes2D:labels"], strict=True):
         assert label.startswith(f"{start.robot_ids[i]} not at its goal (")  # with why it stood still
+
+
+def test_trails_hold_each_robots_last_cells_and_windows_its_sensing_square(tmp_path: Path) -> None:
+    path = tmp_path / "t.rrd"
+    res = record("paper/demo", path)
+    trajs, r = res.trajectories, res.start.sensing_radius
+    trails = rows(path, "/world/trails", "LineStrips2D:strips")
+    windows = rows(path, "/world/sensing", "Boxes2D:centers")
+    assert [row["step"] for row in trails] == list(range(res.end.steps + 1))
+    for row, win in zip(trails, rows(path, "/world/sensing", "Boxes2D:half_sizes"), strict=True):
+        t = row["step"]
+        for i, strip in enumerate(row["LineStrips2D:strips"]):
+            assert [cell_of(c) for c in strip] == [tuple(c) for c in trajs[i][max(0, t - 5) : t + 1]]
+        assert all(h == [r + 0.5, r + 0.5] for h in win["Boxes2D:half_sizes"])
+    assert [[cell_of(c) for c in w["Boxes2D:centers"]] for w in windows] == [
+        [tuple(trajs[i][w["step"]]) for i in range(len(trajs))] for w in windows
+    ]
