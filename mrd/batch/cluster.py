@@ -11,8 +11,8 @@ from collections.abc import Callable
 from typing import Any
 
 from mrd.batch.plan import RunTask
-from mrd.batch.results import CRASHED, DEFAULT_HARD_GRACE, ERROR, POLL_SECONDS, TIMEOUT
-from mrd.batch.worker import execute, failed_row
+from mrd.batch.results import CRASHED, DEFAULT_HARD_GRACE, ERROR, POLL_SECONDS
+from mrd.batch.worker import execute, failed_row, hard_timeout_row
 from mrd.errors import MrdError, WriteError
 
 
@@ -122,14 +122,6 @@ def _dask_hard_guard(
                     fut.cancel()
                 with contextlib.suppress(Exception):
                     client.restart_workers([worker])
-                emit(
-                    failed_row(
-                        task,
-                        TIMEOUT,
-                        f"no answer within the time limit of {task.time_limit:g} s + "
-                        f"{grace:g} s grace: the worker was restarted",
-                        wall_time_s=now - first,
-                    )
-                )
+                emit(hard_timeout_row(task, grace, now - first, "restarted"))
 
 

@@ -23,8 +23,8 @@ from multiprocessing.process import BaseProcess
 from typing import Any
 
 from mrd.batch.plan import RunTask
-from mrd.batch.results import CRASHED, DEFAULT_HARD_GRACE, ERROR, POLL_SECONDS, TIMEOUT
-from mrd.batch.worker import execute, failed_row, warm_up
+from mrd.batch.results import CRASHED, DEFAULT_HARD_GRACE, ERROR, POLL_SECONDS
+from mrd.batch.worker import execute, failed_row, hard_timeout_row, warm_up
 from mrd.errors import MrdError, WriteError
 
 ORPHAN_POLL_SECONDS = 0.5
@@ -187,15 +187,7 @@ def run_local(
                 elif s.task is not None and now - s.started > s.task.time_limit + hard_grace:
                     task = s.task
                     s.kill()
-                    emit(
-                        failed_row(
-                            task,
-                            TIMEOUT,
-                            f"no answer within the time limit of {task.time_limit:g} s + "
-                            f"{hard_grace:g} s grace: the worker was killed",
-                            wall_time_s=now - s.started,
-                        )
-                    )
+                    emit(hard_timeout_row(task, hard_grace, now - s.started, "killed"))
                 elif s.warming and now - s.started > STARTUP_SECONDS + hard_grace:
                     s.kill()
                     raise MrdError("a worker process did not start within 2 minutes")

@@ -65,6 +65,16 @@ def _stamp(row: dict[str, Any], t0: float) -> dict[str, Any]:
     return row
 
 
+def hard_timeout_row(task: RunTask, grace: float, seconds: float, action: str) -> dict[str, Any]:
+    """The row of a run the driver's hard guard stopped (time limit + grace passed with no answer);
+    ``action`` says what was done to its worker ("killed", "restarted")."""
+    message = (
+        f"no answer within the time limit of {task.time_limit:g} s + {grace:g} s grace: "
+        f"the worker was {action}"
+    )
+    return failed_row(task, TIMEOUT, message, wall_time_s=seconds)
+
+
 def failed_row(
     task: RunTask,
     status: str,
