@@ -18,6 +18,7 @@ import pytest
 from mrd.recorders import RerunRecorder, record_run
 
 from mrd import palette
+from mrd.scenario import Scenario
 from mrd.scenario_files import load_scenario, read_scenario
 from mrd.simulate import RunResult, run
 from tools.viewer_screenshot import render
@@ -93,8 +94,7 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
 def test_the_demo_as_the_viewer_draws_it(tmp_path: Path, detail: str) -> None:
     sc = load_scenario("paper/demo")
     rrd = tmp_path / "demo.rrd"
-    record_run(iter(_events(sc)), RerunRecorder(rrd, detail=detail))
-    _check_run(tmp_path, run(sc), rrd)
+    _check_run(tmp_path, _record(sc, rrd, detail), rrd)
 
 
 @needs_viewer
@@ -112,11 +112,11 @@ def test_fifty_robots_are_each_drawn_in_their_own_colour(tmp_path: Path) -> None
     toml.write_text(f'name = "fifty"\nmax_steps = 80\n[map]\nrows = {rows!r}\n'.replace("'", '"') + robots)
     sc = read_scenario(toml)
     rrd = tmp_path / "fifty.rrd"
-    record_run(iter(_events(sc)), RerunRecorder(rrd))
-    _check_run(tmp_path, run(sc), rrd)
+    _check_run(tmp_path, _record(sc, rrd), rrd)
 
 
-def _events(sc: object) -> list[object]:
-    from mrd.simulate import iter_run
-
-    return list(iter_run(sc, "mrdstar"))  # type: ignore[arg-type]
+def _record(sc: Scenario, rrd: Path, detail: str = "standard") -> RunResult:
+    """One run, recorded: the picture is checked against the very events that were recorded."""
+    res = run(sc, "mrdstar")
+    record_run(iter([res.start, *res.steps, res.end]), RerunRecorder(rrd, detail=detail))
+    return res
