@@ -49,13 +49,41 @@ def test_the_classifier_fails_what_it_must() -> None:
     assert classify(None, "", ValueError("x"))[0] == "traceback"
 
 
-def test_the_harness_catches_hangs_and_memory(tmp_path: Path) -> None:
+def test_the_harness_catches_hangs_memory_and_escaped_exceptions(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The harness's own bounds, with stand-ins for ``mrd.cli.main`` that misbehave on purpose."""
+    import time
+
+    import numpy as np
+
+    import mrd.cli
+
+    def hangs(argv: list[str]) -> None:
+        time.sleep(30)
+
+    def hogs(argv: list[str]) -> None:
+        block = np.ones(40_000_000)  # 320 MB, written: resident
+        time.sleep(1.0)
+        del block
+
+    def raises(argv: list[str]) -> None:
+        raise KeyError("boom")
+
+    for stand_in, kind in ((hangs, "hang"), (hogs, "memory"), (raises, "traceback")):
+        monkeypatch.setattr(mrd.cli, "main", stand_in)
+        out = run_case(Case("t", ("x",)), tmp_path, time_limit=2, memory_limit=100 << 20)
+        assert out.kind == kind, (stand_in.__name__, out)
+
+
+def test_a_fifo_is_refused_not_read(tmp_path: Path) -> None:
+    """It used to hang the run forever."""
     fifo = tmp_path / "f"
     os.mkfifo(fifo)
     import mrd.cli.run  # noqa: F401  (the command is registered before the case)
 
     out = run_case(Case("t", ("path", str(fifo), "--start", "0,0", "--goal", "0,0")), tmp_path, time_limit=5)
-    assert out.kind in OK_KINDS, out  # the FIFO is refused, not read (it used to hang)
+    assert out.kind == "clean-error", out
 
 
 def test_a_damaged_recording_that_made_rerun_abort_the_process(tmp_path: Path) -> None:
