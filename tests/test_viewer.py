@@ -2,8 +2,9 @@
 
 Asserted on the pictures: the map is drawn (obstacle cells dark, the map's extent found from its free
 cells), and at the start, the middle and the end of a run every robot's own colour is present on its
-cell, for the demo and for a 50-robot run. Without a Vulkan driver the tests skip, except under CI, where
-.ci/run installs Mesa's and a missing driver is a failure.
+cell, for the demo and for a 50-robot run. Selecting one robot (the link a click in the viewer makes)
+outlines that robot and changes nothing else in the picture. Without a Vulkan driver the tests skip,
+except under CI, where .ci/run installs Mesa's and a missing driver is a failure.
 """
 
 from __future__ import annotations
@@ -61,16 +62,34 @@ def _has_colour_at(img: np.ndarray, frame: tuple[float, float, float], cell: tup
     return bool(close.mean() >= 0.4)
 
 
-def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
+def _check_selection(plain: np.ndarray, selected: np.ndarray, frame: tuple[float, float, float],
+                     cell: tuple[int, int]) -> None:  # fmt: skip
+    """The selection outline is drawn, and only around the selected robot (disc and heading arrow)."""
+    changed = np.abs(plain - selected).sum(axis=2) > 30
+    ys, xs = np.nonzero(changed)
+    assert len(xs) >= 20, f"selecting the robot changed {len(xs)} pixels: no highlight drawn"
+    x0, y0, s = frame
+    cx, cy = x0 + (cell[0] + 0.5) * s, y0 + (cell[1] + 0.5) * s
+    near = np.maximum(np.abs(xs - cx), np.abs(ys - cy)) <= 1.0 * s
+    assert near.mean() >= 0.95, f"{(~near).sum()} of {len(xs)} changed pixels are away from the robot"
+
+
+def _check_run(tmp_path: Path, res: RunResult, rrd: Path, select: int | None) -> None:
+    """``select``: the index of a robot to select, or None (summary recordings have no per-robot
+    entities: one points batch draws every robot, so a single robot cannot be selected there)."""
     truth = res.start.truth
     h, w = truth.shape
     T = res.end.steps
     steps = [0, T // 2, T]
-    shots = render(rrd, steps, tmp_path / "shots")
+    robot_id = res.start.robot_ids[select] if select is not None else None
+    shots = render(rrd, steps, tmp_path / "shots", select=robot_id)
+    if robot_id is None:
+        shots = shots + shots
     positions = {0: list(res.start.starts)}
     for s in res.steps:
         positions[s.step + 1] = [rs.next_position for rs in s.robots]
-    for t, shot in zip(steps, shots, strict=True):
+    for t, shot, selected in zip(steps, shots[: len(steps)], shots[len(steps) :], strict=True):
+        assert robot_id is None or selected.name.endswith(f"-{robot_id}.png")
         img = _image(shot)
         frame = _map_frame(img, w, h)
         obstacles = list(zip(*np.nonzero(truth == 1), strict=True))
@@ -87,6 +106,8 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
             if not _has_colour_at(img, frame, cell, palette.robot_rgb(i))
         ]
         assert not missing, f"step {t}: robots not drawn in their colour at their cell: {missing} ({shot})"
+        if select is not None:
+            _check_selection(img, _image(selected), frame, positions[t][select])
 
 
 @needs_viewer
@@ -94,7 +115,7 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path) -> None:
 def test_the_demo_as_the_viewer_draws_it(tmp_path: Path, detail: str) -> None:
     sc = load_scenario("paper/demo")
     rrd = tmp_path / "demo.rrd"
-    _check_run(tmp_path, _record(sc, rrd, detail), rrd)
+    _check_run(tmp_path, _record(sc, rrd, detail), rrd, select=0 if detail == "standard" else None)
 
 
 @needs_viewer
@@ -112,7 +133,7 @@ def test_fifty_robots_are_each_drawn_in_their_own_colour(tmp_path: Path) -> None
     toml.write_text(f'name = "fifty"\nmax_steps = 80\n[map]\nrows = {rows!r}\n'.replace("'", '"') + robots)
     sc = read_scenario(toml)
     rrd = tmp_path / "fifty.rrd"
-    _check_run(tmp_path, _record(sc, rrd), rrd)
+    _check_run(tmp_path, _record(sc, rrd), rrd, select=6)
 
 
 def _record(sc: Scenario, rrd: Path, detail: str = "standard") -> RunResult:

@@ -1,11 +1,13 @@
 """Render a recording with the real Rerun viewer, headless, to PNG files at chosen steps.
 
-    python tools/viewer_screenshot.py RUN.rrd --steps 0,5,end --out shots/ [--view Grid] [--port 9893]
+    python tools/viewer_screenshot.py RUN.rrd --steps 0,5,end --out shots/ [--view Grid] [--select R1]
 
 Needs a Vulkan driver; on a machine without a GPU, Mesa's software one (Debian/Ubuntu:
 ``apt-get install -y mesa-vulkan-drivers``, which CI installs). The viewer is spawned headless on loopback
 (``rr.experimental.ViewerClient``), the recording opened, the time cursor set and paused at each step,
 and the named view (default ``Grid``; ``all`` for the whole window) saved as ``<stem>-step<k>.png``.
+With ``--select R1`` the same steps are shot again with that robot selected (``<stem>-step<k>-R1.png``),
+through the viewer's intra-recording link ``recording://world/robots/R1``, the link a click makes.
 Used by ``tests/test_viewer.py`` and for looking at layouts by hand.
 """
 
@@ -36,9 +38,15 @@ def headless_viewer(port: int) -> Iterator[Any]:
 
 
 def render(
-    rrd: Path, steps: Sequence[int | str], out: Path, view: str = "Grid", port: int = 9893
+    rrd: Path,
+    steps: Sequence[int | str],
+    out: Path,
+    view: str = "Grid",
+    port: int = 9893,
+    select: str | None = None,
 ) -> list[Path]:
-    """PNG files of ``view`` at each step (an int, or ``"end"`` for the last step)."""
+    """PNG files of ``view`` at each step (an int, or ``"end"`` for the last step); with ``select`` (a
+    robot id), then the same steps again with that robot's entity selected."""
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     with headless_viewer(port) as viewer:
@@ -52,14 +60,18 @@ def render(
                 names = ", ".join(v.name for v in state.views)
                 raise SystemExit(f"error: no view named {view!r} (views: {names})")
             view_id = matches[0]
-        for step in steps:
-            t = last if step == "end" else int(step)
-            viewer.set_time("step", sequence=t, play_state="paused")
-            time.sleep(SETTLE_SECONDS)
-            png = viewer.take_screenshot(view_id) if view_id is not None else viewer.take_screenshot()
-            path = out / f"{rrd.stem}-step{t}.png"
-            path.write_bytes(png)
-            written.append(path)
+        rounds = [""] if select is None else ["", select]
+        for selected in rounds:
+            if selected:
+                viewer.open(f"recording://world/robots/{selected}")
+            for step in steps:
+                t = last if step == "end" else int(step)
+                viewer.set_time("step", sequence=t, play_state="paused")
+                time.sleep(SETTLE_SECONDS)
+                png = viewer.take_screenshot(view_id) if view_id is not None else viewer.take_screenshot()
+                path = out / f"{rrd.stem}-step{t}{'-' + selected if selected else ''}.png"
+                path.write_bytes(png)
+                written.append(path)
     return written
 
 
@@ -70,9 +82,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("shots"))
     ap.add_argument("--view", default="Grid", help="a view name of the layout, or 'all'")
     ap.add_argument("--port", type=int, default=9893)
+    ap.add_argument("--select", metavar="ROBOT", help="also shoot the steps with this robot selected")
     args = ap.parse_args(argv)
     steps: list[int | str] = [s if s == "end" else int(s) for s in args.steps.split(",")]
-    for p in render(args.rrd, steps, args.out, args.view, args.port):
+    for p in render(args.rrd, steps, args.out, args.view, args.port, args.select):
         print(p)
     return 0
 
