@@ -12,6 +12,8 @@ unchanged from 1, so the reader takes both."""
 READABLE_SCHEMA_VERSIONS = (1, 2)
 """What the reader accepts."""
 APPLICATION_ID = "mrd"
+RRD_HEADER_MAGIC = b"RRF2"
+"""How an encoded ``.rrd`` starts: ``mrd view`` checks it before it starts a viewer on a file."""
 RRD_FOOTER_MAGIC = b"RRF2FOOT"
 """How an encoded ``.rrd`` ends (then a 4-byte format version): after its footer, the chunk manifest.
 The writer checks it on what Rerun encoded, the reader on what it reads (truncation)."""

@@ -182,6 +182,27 @@ def test_view_of_a_folder_opens_every_recording_in_it(
     assert "no .rrd files" in _one_error(["view", str(empty)], capsys)
 
 
+def test_view_names_a_file_that_is_not_a_recording_before_anything_else(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import subprocess
+
+    calls: list[object] = []
+    monkeypatch.setattr(subprocess, "call", lambda *a, **kw: calls.append(a) or 0)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    notes = tmp_path / "README.md"
+    notes.write_text("# not a recording\n")
+    for args in (["view", str(notes)], ["view", "--web", str(notes)]):
+        line = _one_error(args, capsys)
+        assert "not a Rerun recording" in line and "display" not in line, line
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    (folder / "fake.rrd").write_bytes(b"PK\x03\x04 a zip, renamed")
+    assert "fake.rrd: not a Rerun recording" in _one_error(["view", "--web", str(folder)], capsys)
+    assert calls == []
+
+
 def _special_files(tmp_path: Path) -> list[Path]:
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)

@@ -18,6 +18,7 @@ from typing import Annotated
 
 import typer
 
+from mrd import schema
 from mrd.cli import app, fail
 from mrd.cli.common import (
     AgentsOption,
@@ -215,6 +216,16 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _is_rrd(path: Path) -> bool:
+    """The file starts like an encoded recording: checked before a viewer starts on it, so a wrong file
+    is named at once rather than after a window (or a missing display) is dealt with."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(schema.RRD_HEADER_MAGIC)) == schema.RRD_HEADER_MAGIC
+    except OSError:
+        return False
+
+
 @app.command("view")
 def view_command(
     file: Path = typer.Argument(..., help="A .rrd recording, or a folder: every .rrd in it."),  # noqa: B008
@@ -229,6 +240,9 @@ def view_command(
         files = [file]
     else:
         raise fail(f"{file}: no such file or folder")
+    for f in files:
+        if not _is_rrd(f):
+            raise fail(f"{f}: not a Rerun recording (an .rrd file starts with {schema.RRD_HEADER_MAGIC!r})")
     try:
         exe = _rerun_binary()
     except MrdError as exc:
