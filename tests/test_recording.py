@@ -524,6 +524,37 @@ def test_view_without_display_suggests_web_viewer(tmp_path: Path, monkeypatch: p
     assert result.exit_code == 2 and "mrd view --web" in result.output and "rerun --web" not in result.output
 
 
+def test_view_web_serves_the_url_it_prints(tmp_path: Path) -> None:
+    """The real `mrd view --web`: the printed address answers on loopback, with the viewer's page."""
+    import urllib.request
+
+    f = tmp_path / "r.rrd"
+    record_run(iter(tiny_run()), RerunRecorder(f, detail="summary"))
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from mrd.cli import main; main()", "view", "--web", str(f)],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        first = proc.stderr.readline()
+        assert first.startswith("open http://127.0.0.1:"), first
+        url = first.split()[1]
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                with urllib.request.urlopen(url, timeout=2) as resp:
+                    page = resp.read().decode("utf-8", "replace")
+                break
+            except OSError:
+                assert time.monotonic() < deadline and proc.poll() is None, "web viewer never answered"
+                time.sleep(0.3)
+        assert resp.status == 200 and "<html" in page.lower()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
 def test_sigint_leaves_no_recording(tmp_path: Path) -> None:
     """Ctrl-C during `mrd record`: exit 130, the message, no .rrd under the final name, no temp file."""
     repo = str(Path(__file__).resolve().parents[1])

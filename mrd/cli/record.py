@@ -9,9 +9,11 @@ from __future__ import annotations
 import importlib.util
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
+import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
@@ -216,6 +218,25 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def web_viewer_url(http_port: int, grpc_port: int) -> str:
+    """The address to open: the web viewer's page, told where the recordings are served."""
+    proxy = urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe="")
+    return f"http://127.0.0.1:{http_port}/?url={proxy}"
+
+
+def _free_port(preferred: int) -> int:
+    """``preferred`` if nothing listens on it on loopback, else a free port the system picks, so a second
+    ``mrd view --web`` works beside the first, and the printed URL is the one served."""
+    for port in (preferred, 0):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return int(sock.getsockname()[1])
+    raise MrdError("no free port on 127.0.0.1 for the web viewer")
+
+
 def _is_rrd(path: Path) -> bool:
     """The file starts like an encoded recording: checked before a viewer starts on it, so a wrong file
     is named at once rather than after a window (or a missing display) is dealt with."""
@@ -251,10 +272,13 @@ def view_command(
     paths = [str(f) for f in files]
     env = dict(os.environ)
     if web:
-        cmd = [exe, "--web-viewer", "--bind", "127.0.0.1", "--", *paths]
+        grpc_port, http_port = _free_port(9876), _free_port(9090)
+        cmd = [exe, "--web-viewer", "--bind", "127.0.0.1", "--port", str(grpc_port)]
+        cmd += ["--web-viewer-port", str(http_port), "--", *paths]
         if not _has_display():
             env["BROWSER"] = "true"  # no display: the viewer must not try to start a browser
-        typer.echo("serving the web viewer on 127.0.0.1 only: open the URL it prints; Ctrl-C stops", err=True)
+        typer.echo(f"open {web_viewer_url(http_port, grpc_port)}", err=True)
+        typer.echo("(served on 127.0.0.1 only; Ctrl-C stops)", err=True)
     elif not _has_display():
         raise fail(f"no display to open a viewer window on; try: mrd view --web {file} (serves on 127.0.0.1)")
     else:
