@@ -34,12 +34,12 @@ import numpy.typing as npt
 import pandas as pd
 from mrd.analysis import names as n
 from mrd.analysis.metrics import (
-    _group_starts,
-    _with_goals,
     distance_field,
     field_settings,
+    group_starts,
     settings_map,
     sorted_steps,
+    steps_with_goals,
 )
 
 # The detector defaults (defined in the pandas-free names module, so that the CLI can show them in its
@@ -111,10 +111,10 @@ def stalls(
     """Stall episodes: >= k consecutive moves from off-goal cells without a new best distance to the goal."""
     if k < 1:
         raise ValueError(f"k must be at least 1, got {k}")
-    s = _with_goals(sorted_steps(steps), robots)
+    s = steps_with_goals(steps, robots)
     if s.empty:
         return episodes_frame([])
-    first = _group_starts(s)
+    first = group_starts(s)
     last = np.r_[first[1:], True]
     d = _distances(s, distance, maps, runs)
     gid = np.cumsum(first) - 1
@@ -255,7 +255,7 @@ def livelocks(
     rows: list[dict[str, object]] = []
     if s.empty:
         return episodes_frame(rows)
-    first = _group_starts(s)
+    first = group_starts(s)
     group = np.cumsum(first) - 1
     starts = np.flatnonzero(first)
     xy = s[[n.X, n.Y]].to_numpy(np.int64)
@@ -292,26 +292,36 @@ def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.Da
     s = sorted_steps(steps)
     if s.empty:
         return episodes_frame([])
-    first = _group_starts(s)
-    x, y = s[n.X].to_numpy(), s[n.Y].to_numpy()
+    first = group_starts(s)
+    x, y = s[n.X].to_numpy(np.int64), s[n.Y].to_numpy(np.int64)
     arrives = first.copy()
     arrives[1:] |= (x[1:] != x[:-1]) | (y[1:] != y[:-1])
-    v = s.loc[arrives, [n.RUN, n.ROBOT, n.STEP, n.X, n.Y]].copy()
-    keys = [n.RUN, n.ROBOT, n.X, n.Y]
-    v["_nth"] = v.groupby(keys, sort=False).cumcount()
-    v["_total"] = v.groupby(keys, sort=False)[n.STEP].transform("size")
-    hit = v[v["_nth"] == min_visits - 1]
+    at = np.flatnonzero(arrives)  # the rows where a robot arrives on a cell (its start counts)
+    # one integer per (run, robot, cell): the robot's group number, then the cell
+    xs, ys = x[at] - x[at].min(), y[at] - y[at].min()
+    w, h = int(xs.max()) + 1, int(ys.max()) + 1
+    key = ((np.cumsum(first) - 1)[at] * h + ys) * w + xs
+    order = np.argsort(key, kind="stable")  # equal keys keep table (= step) order
+    sk = key[order]
+    starts = np.flatnonzero(np.r_[True, sk[1:] != sk[:-1]])
+    sizes = np.diff(np.r_[starts, len(sk)])
+    nth = np.empty(len(at), dtype=np.int64)
+    nth[order] = np.arange(len(sk)) - np.repeat(starts, sizes)  # earlier arrivals on the same cell
+    total = np.empty(len(at), dtype=np.int64)
+    total[order] = np.repeat(sizes, sizes)
+    hit = np.flatnonzero(nth == min_visits - 1)  # in table order
+    run, robot, step = s[n.RUN].to_numpy(), s[n.ROBOT].to_numpy(np.int64), s[n.STEP].to_numpy(np.int64)
     rows = [
         {
-            n.RUN: r[n.RUN],
+            n.RUN: run[at[i]],
             n.KIND: n.REVISIT,
-            n.STEP: int(r[n.STEP]),
-            n.ROBOTS_INVOLVED: (int(r[n.ROBOT]),),
-            n.CELL_X: int(r[n.X]),
-            n.CELL_Y: int(r[n.Y]),
-            n.VISITS: int(r["_total"]),
+            n.STEP: int(step[at[i]]),
+            n.ROBOTS_INVOLVED: (int(robot[at[i]]),),
+            n.CELL_X: int(x[at[i]]),
+            n.CELL_Y: int(y[at[i]]),
+            n.VISITS: int(total[i]),
         }
-        for r in hit.to_dict("records")
+        for i in hit.tolist()
     ]
     return episodes_frame(rows)
 

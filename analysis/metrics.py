@@ -21,7 +21,7 @@ import math
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from functools import lru_cache
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -44,12 +44,13 @@ def _require(df: pd.DataFrame, cols: list[str], what: str) -> None:
 
 
 _PRESORTED: dict[int, list[pd.DataFrame | None]] = {}
+_WITH_GOALS: dict[tuple[int, int], tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]] = {}
 
 
 @contextmanager
 def presorted(steps: pd.DataFrame) -> Iterator[None]:
-    """Inside the block, ``sorted_steps`` of this very table is computed once and shared (``analyze``
-    runs five metrics on one table; none of them changes it or its sorted copy)."""
+    """Inside the block, ``sorted_steps`` of this very table (and ``steps_with_goals`` of it) is computed
+    once and shared (``analyze`` runs five metrics on one table; none of them changes it or its copies)."""
     key = id(steps)
     if key in _PRESORTED:  # nested
         yield
@@ -59,6 +60,22 @@ def presorted(steps: pd.DataFrame) -> Iterator[None]:
         yield
     finally:
         _PRESORTED.pop(key, None)
+        for k in [k for k in _WITH_GOALS if k[0] == key]:
+            del _WITH_GOALS[k]
+
+
+def steps_with_goals(steps: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:
+    """``sorted_steps`` with each row's goal_x, goal_y; shared inside ``presorted`` like the sort."""
+    shared = _PRESORTED.get(id(steps))
+    if shared is None or shared[0] is not steps:
+        return _with_goals(sorted_steps(steps), robots)
+    key = (id(steps), id(robots))
+    hit = _WITH_GOALS.get(key)
+    if hit is not None and hit[0] is steps and hit[1] is robots:
+        return hit[2]
+    out = _with_goals(sorted_steps(steps), robots)
+    _WITH_GOALS[key] = (steps, robots, out)
+    return out
 
 
 def sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
@@ -79,7 +96,7 @@ def _sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
     s = steps.sort_values([n.RUN, n.ROBOT, n.STEP], kind="stable").reset_index(drop=True)
     if s.empty:
         return s
-    first = _group_starts(s)
+    first = group_starts(s)
     step = s[n.STEP].to_numpy(np.int64)
     expected = np.arange(len(s)) - np.repeat(
         np.flatnonzero(first), np.diff(np.r_[np.flatnonzero(first), len(s)])
@@ -93,7 +110,7 @@ def _sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
     return s
 
 
-def _group_starts(s: pd.DataFrame) -> npt.NDArray[np.bool_]:
+def group_starts(s: pd.DataFrame) -> npt.NDArray[np.bool_]:
     """True at the first row of every (run, robot) group of a sorted steps table."""
     run = s[n.RUN].to_numpy()
     robot = s[n.ROBOT].to_numpy()
@@ -103,9 +120,24 @@ def _group_starts(s: pd.DataFrame) -> npt.NDArray[np.bool_]:
 
 
 def _with_goals(s: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:
+    """A sorted steps table with each row's goal_x, goal_y from the robots table: the left merge on
+    (run, robot), done as one lookup per robot (the rows of a robot are contiguous) instead of per row."""
     _require(robots, [n.RUN, n.ROBOT, n.GOAL_X, n.GOAL_Y], "robots")
     goals = robots[[n.RUN, n.ROBOT, n.GOAL_X, n.GOAL_Y]]
-    out = s.merge(goals, on=[n.RUN, n.ROBOT], how="left", validate="many_to_one", sort=False)
+    if s.empty or goals.duplicated([n.RUN, n.ROBOT]).any():  # the merge raises the MergeError for these
+        out = s.merge(goals, on=[n.RUN, n.ROBOT], how="left", validate="many_to_one", sort=False)
+    else:
+        first = group_starts(s)
+        starts = np.flatnonzero(first)
+        keys = pd.MultiIndex.from_arrays([goals[n.RUN], goals[n.ROBOT]])
+        wanted = pd.MultiIndex.from_arrays([s[n.RUN].to_numpy()[starts], s[n.ROBOT].to_numpy()[starts]])
+        found = keys.get_indexer(wanted)
+        if (found < 0).any():
+            i = int(starts[np.flatnonzero(found < 0)[0]])
+            run, robot = s[n.RUN].iat[i], s[n.ROBOT].iat[i]
+            raise ValueError(f"no goal for run {run!r} robot {robot} in the robots table")
+        rows = np.repeat(found, np.diff(np.r_[starts, len(s)]))
+        out = s.assign(**{c: goals[c].to_numpy()[rows] for c in (n.GOAL_X, n.GOAL_Y)})
     if out[n.GOAL_X].isna().any():
         row = out[out[n.GOAL_X].isna()].iloc[0]
         raise ValueError(f"no goal for run {row[n.RUN]!r} robot {row[n.ROBOT]} in the robots table")
@@ -245,7 +277,7 @@ def robot_metrics(
     conflicts: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """One row per (run, robot): reached, arrival_step, moves, waits, length, deviation, ... (see names)."""
-    s = _with_goals(sorted_steps(steps), robots)
+    s = steps_with_goals(steps, robots)
     cols = [
         n.RUN,
         n.ROBOT,
@@ -266,7 +298,7 @@ def robot_metrics(
     ]
     if s.empty:
         return pd.DataFrame(columns=cols)
-    first = _group_starts(s)
+    first = group_starts(s)
     gid = np.cumsum(first) - 1
     n_groups = int(gid[-1]) + 1
     firsts = np.flatnonzero(first)
@@ -452,7 +484,7 @@ def trajectories(steps: pd.DataFrame) -> dict[str, list[npt.NDArray[np.int64]]]:
     out: dict[str, list[npt.NDArray[np.int64]]] = {}
     if s.empty:
         return out
-    first = _group_starts(s)
+    first = group_starts(s)
     bounds = np.r_[np.flatnonzero(first), len(s)]
     xy = s[[n.X, n.Y]].to_numpy(np.int64)
     runs = s[n.RUN].to_numpy()
@@ -508,64 +540,107 @@ def run_metrics(
 
     Collision columns need ``maps`` (or precomputed ``viol`` from ``violations``); without either they are
     left out rather than reported as a misleading zero.
+
+    Per-run sums and counts are taken with numpy over run codes (``mrd batch`` calls this once per run,
+    where pandas' group-bys and merges cost 10x the arithmetic); ``tests/reference_metrics.py`` keeps
+    the plain group-by version, and a test checks the two give the same table.
     """
     r = robot_table
     keys = list(pd.unique(r[n.RUN]))
-    grouped = r.groupby(n.RUN, sort=False)
-    out = pd.DataFrame(
-        {
-            n.ROBOTS: grouped.size(),
-            n.SUCCESS: pd.NA,  # filled below from arrivals and the validator
-            n.REACHED_ALL: grouped[n.REACHED].all(),
-            "_makespan": grouped[n.ARRIVAL_STEP].max(),
-            "_soc": grouped[n.ARRIVAL_STEP].sum(min_count=1),
-            n.SUM_OF_LENGTHS: grouped[n.LENGTH].sum(),
-        }
-    ).reindex(keys)
-    out[n.STEPS_TAKEN] = steps.groupby(n.RUN)[n.STEP].max().reindex(keys).astype("Int64")
-    out[n.MAKESPAN] = out["_makespan"].astype("Int64").where(out[n.REACHED_ALL], pd.NA)
-    out[n.SUM_OF_COSTS] = out["_soc"].astype("Int64").where(out[n.REACHED_ALL], pd.NA)
-    out = out.drop(columns=["_makespan", "_soc"])
-    out.index.name = n.RUN
-    out = out.reset_index()
+    index = pd.Index(keys)
+    k = len(keys)
+
+    def codes(values: pd.Series) -> npt.NDArray[np.intp]:
+        return np.asarray(index.get_indexer(values), dtype=np.intp)
+
+    def count(values: pd.Series) -> npt.NDArray[np.int64]:
+        c = codes(values)
+        return np.bincount(c[c >= 0], minlength=k).astype(np.int64)
+
+    g = codes(r[n.RUN])
+    reached = r[n.REACHED].to_numpy(dtype=bool)
+    arrival = r[n.ARRIVAL_STEP].to_numpy(dtype=np.float64, na_value=np.nan)
+    known = ~np.isnan(arrival)
+    reached_all = np.ones(k, dtype=bool)
+    np.logical_and.at(reached_all, g, reached)
+    last_arrival = np.full(k, -1, dtype=np.int64)
+    np.maximum.at(last_arrival, g[known], arrival[known].astype(np.int64))
+    soc = np.zeros(k, dtype=np.int64)
+    np.add.at(soc, g[known], arrival[known].astype(np.int64))
+    # pandas' group-by sum (its own compensated summation), so that the sums stay bit for bit as before
+    lengths = r.groupby(n.RUN, sort=False)[n.LENGTH].sum().reindex(keys).to_numpy(dtype=np.float64)
+    last_step = np.full(k, -1, dtype=np.int64)
+    sc = codes(steps[n.RUN])
+    np.maximum.at(last_step, sc[sc >= 0], steps[n.STEP].to_numpy(dtype=np.int64)[sc >= 0])
+
+    def maybe(values: npt.NDArray[np.int64], present: npt.NDArray[np.bool_]) -> pd.api.extensions.ExtensionArray:  # noqa: E501
+        arr = pd.array(np.where(present, values, 0), dtype="Int64")
+        arr[~present] = pd.NA
+        return arr
+
+    cols: dict[str, Any] = {
+        n.RUN: keys,
+        n.ROBOTS: np.bincount(g, minlength=k).astype(np.int64),
+        n.SUCCESS: None,  # filled below from arrivals and the validator
+        n.REACHED_ALL: reached_all,
+        n.SUM_OF_LENGTHS: lengths,
+        n.STEPS_TAKEN: maybe(last_step, last_step >= 0),
+        n.MAKESPAN: maybe(last_arrival, reached_all & (last_arrival >= 0)),
+        n.SUM_OF_COSTS: maybe(soc, reached_all & (last_arrival >= 0)),
+    }
 
     if viol is None and maps is not None:
         viol = violations(steps, maps, runs)
     if viol is not None:
-        out = out.merge(collision_counts(viol, keys), on=n.RUN, how="left")
-        clean = out[list(n.COLLISION_COLS)].sum(axis=1) == 0
-        out[n.SUCCESS] = (out[n.REACHED_ALL] & clean).astype(bool)
+        vc = codes(viol[n.RUN])
+        kinds = viol[n.KIND].to_numpy()
+        for vkind in VIOLATION_KINDS:
+            hit = (kinds == vkind) & (vc >= 0)
+            cols[n.collision_col(vkind)] = np.bincount(vc[hit], minlength=k).astype(np.int64)
+        cols[n.COLLISIONS] = sum(cols[n.collision_col(c)] for c in COLLISION_KINDS)
+        clean = sum(cols[c] for c in n.COLLISION_COLS) == 0
+        cols[n.SUCCESS] = reached_all & clean
     else:  # without the map there is no validator verdict: success is unknown, not assumed
-        out[n.SUCCESS] = pd.array([pd.NA] * len(out), dtype="boolean")
+        cols[n.SUCCESS] = pd.array([pd.NA] * k, dtype="boolean")
 
+    conflict_kinds: list[str] = list(CONFLICT_KINDS)
+    zeros = np.zeros(k, dtype=np.int64)
     if conflicts is not None and not conflicts.empty:
-        counts = conflicts.groupby([n.RUN, n.TYPE]).size().rename("count").reset_index()
-        out = out.merge(_conflict_wide(counts, [n.RUN]), on=n.RUN, how="left")
-    for c in [*n.CONFLICT_COLS, n.CONFLICTS]:
-        out[c] = out[c].fillna(0).astype(np.int64) if c in out.columns else 0
+        present = {str(t) for t in pd.unique(conflicts[n.TYPE])}
+        conflict_kinds += sorted(t for t in present if t not in CONFLICT_KINDS)  # the total counts all
+        cc = codes(conflicts[n.RUN])
+        types = conflicts[n.TYPE].astype(str).to_numpy()
+        for kind in conflict_kinds:
+            hit = (types == kind) & (cc >= 0)
+            cols[n.conflict_col(kind)] = np.bincount(cc[hit], minlength=k).astype(np.int64)
+    else:
+        for kind in conflict_kinds:
+            cols[n.conflict_col(kind)] = zeros
+    cols[n.CONFLICTS] = sum((cols[n.conflict_col(t)] for t in conflict_kinds), zeros)
 
-    started = 0
+    started = zeros
     if escapes is not None and not escapes.empty:
-        per_run = escapes[escapes[n.ACTION] == n.ESCAPE_START].groupby(n.RUN).size()
-        started = per_run.reindex(keys, fill_value=0).to_numpy().astype(np.int64)
-    out[n.ESCAPES] = started
+        started = count(escapes[n.RUN][escapes[n.ACTION] == n.ESCAPE_START])
+    cols[n.ESCAPES] = started
 
     if deadlocks is not None:
-        open_ = deadlocks[~deadlocks[n.RESOLVED].astype(bool)] if not deadlocks.empty else deadlocks
-        per_run = open_.groupby(n.RUN).size().reindex(keys, fill_value=0)
-        out[n.UNRESOLVED] = per_run.to_numpy().astype(np.int64)
-
-    for kind, col in ((n.STALL, n.STALLS), (n.LIVELOCK, n.LIVELOCKS), (n.REVISIT, n.REVISITS)):
-        if deadlocks is None:
-            continue
-        per = deadlocks[deadlocks[n.KIND] == kind].groupby(n.RUN).size()
-        out[col] = per.reindex(keys, fill_value=0).to_numpy().astype(np.int64)
-
-    if runs is not None:
-        info = [c for c in (n.SCENARIO, n.PLANNER, n.SEED, n.FILE) if c in runs.columns]
-        out = runs[[n.RUN, *info]].merge(out, on=n.RUN, how="right")
-        if n.SCENARIO in out.columns:
-            out.insert(out.columns.get_loc(n.SCENARIO) + 1, n.FAMILY, out[n.SCENARIO].map(family))
+        unresolved = ~deadlocks[n.RESOLVED].astype(bool) if not deadlocks.empty else deadlocks[n.RUN].isna()
+        cols[n.UNRESOLVED] = count(deadlocks[n.RUN][unresolved])
+        for kind, col in ((n.STALL, n.STALLS), (n.LIVELOCK, n.LIVELOCKS), (n.REVISIT, n.REVISITS)):
+            cols[col] = count(deadlocks[n.RUN][deadlocks[n.KIND] == kind])
+    if runs is None:
+        return pd.DataFrame(cols)
+    info = [c for c in (n.SCENARIO, n.PLANNER, n.SEED, n.FILE) if c in runs.columns]
+    rows = pd.Index(runs[n.RUN]).get_indexer(keys) if runs[n.RUN].is_unique else None
+    if rows is None or (rows < 0).any():  # duplicate or missing runs: the merge says what they mean
+        out = runs[[n.RUN, *info]].merge(pd.DataFrame(cols), on=n.RUN, how="right")
+    else:
+        front = {n.RUN: cols.pop(n.RUN)}
+        for c in info:
+            front[c] = runs[c].iloc[rows].reset_index(drop=True)
+        out = pd.DataFrame({**front, **cols})
+    if n.SCENARIO in out.columns:
+        out.insert(out.columns.get_loc(n.SCENARIO) + 1, n.FAMILY, out[n.SCENARIO].map(family))
     return out
 
 

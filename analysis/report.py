@@ -99,14 +99,23 @@ def analyze(loaded: Loaded, options: Options | None = None, *, solo: bool = True
         return _analyze(lo, o, solo)
 
 
-def _analyze(lo: Loaded, o: Options, solo: bool) -> Analysis:
+def run_table(loaded: Loaded, options: Options | None = None) -> pd.DataFrame:
+    """``analyze(loaded, solo=False).run_table``, computing only what it reads: the robot table without
+    its conflict and planner columns (no run metric uses them). ``mrd batch`` calls it once per run."""
+    if loaded.runs.empty:
+        return pd.DataFrame(columns=[n.RUN])
+    with m.presorted(loaded.steps):
+        return _analyze(loaded, options or Options(), solo=False, runs_only=True).run_table
+
+
+def _analyze(lo: Loaded, o: Options, solo: bool, runs_only: bool = False) -> Analysis:
     robot_table = m.robot_metrics(
         lo.steps,
         lo.robots,
         runs=lo.runs,
         maps=lo.maps if solo else None,
-        planner=lo.planner,
-        conflicts=lo.conflicts,
+        planner=None if runs_only else lo.planner,
+        conflicts=None if runs_only else lo.conflicts,
     )
     dead = dl.detect(
         lo.steps,

@@ -174,8 +174,8 @@ def run_tables(c: RunCollector, run: str, connectivity: int = 8, file: str = "")
 
 
 def run_metrics_row(lo: Loaded) -> dict[str, Any]:
-    """The run-level metrics of a one-run ``Loaded``, computed by ``mrd analyze``'s own function."""
-    from mrd.analysis.report import analyze, plain_value
+    """The run-level metrics of a one-run ``Loaded``, computed by ``mrd analyze``'s own functions."""
+    from mrd.analysis.report import plain_value, run_table
 
-    row = analyze(lo, solo=False).run_table.iloc[0].to_dict()
+    row = run_table(lo).iloc[0].to_dict()
     return {k: plain_value(v) for k, v in row.items()}
