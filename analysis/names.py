@@ -203,7 +203,8 @@ METRICS: tuple[Metric, ...] = (
         "count",
         "Conflict events the planner recorded (any type): per robot those in which it is the higher or "
         "the lower robot, per run all of them; conflicts_<type> per type "
-        f"({', '.join(CONFLICT_KINDS)}).",
+        f"({', '.join(CONFLICT_KINDS)}), plus one column per other type a plugin planner records, 0 in "
+        "runs without it.",
     ),
     Metric(ROBOTS, "run", "count", "Robots in the run."),
     Metric(STEPS_TAKEN, "run", "steps", "T: the number of recorded steps (trajectories hold T + 1 cells)."),
