@@ -4,10 +4,14 @@
 
 The earlier code (default: the commit before the fast loader) is checked out into a temporary git
 worktree; its ``mrd/`` gets links to its ``analysis/``, ``recorders/`` and ``datasets/`` so that it
-imports as a package without being installed. Two corpora are made once with *this* tree's recorder:
+imports as a package without being installed. Two corpora are made once with the *base* tree's recorder
+(its schema is one both readers take; the base reader refuses the newer schema 2):
 
 * ``small``: 1,000 small standard-detail runs (20 paper scenes, copied round-robin);
 * ``batch``: an ``mrd batch`` folder (paper + deadlock scenes x {mrdstar, naive} x seeds, summary detail).
+
+The same two corpora are then made again with this tree's recorder (schema 2) and analysed by this tree
+alone: rows marked "schema 2", without a base to compare (what a user of this tree reads today).
 
 Each case runs the real CLI in a subprocess (``mrd analyze DIR`` with PYTHONPATH set to one tree, output
 discarded), base and new interleaved, alternating which goes first. It reports CPU time (the child's
@@ -45,34 +49,39 @@ def _worktree(rev: str, where: Path) -> Path:
     return where
 
 
-def _corpora(root: Path, seeds: int) -> dict[str, Path]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+def _corpora(root: Path, seeds: int, tree: Path) -> dict[str, Path]:
+    """The two corpora, recorded by ``tree``'s own code (the base's recorder writes the schema both
+    readers take)."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
     small = root / "small"
     code = (
         "import shutil, sys; from pathlib import Path\n"
-        "sys.path.insert(0, sys.argv[2])\n"
-        "from bench_analysis import small_scenes\n"
         "from mrd.recorders.base import record_run\n"
         "from mrd.recorders.rerun_recorder import RerunRecorder\n"
-        "from mrd.scenario_files import load_scenario\n"
+        "try:\n"
+        "    from mrd.scenario_files import list_scenarios, load_scenario\n"
+        "except ImportError:  # before the readers left mrd.scenario\n"
+        "    from mrd.scenario import list_scenarios, load_scenario\n"
         "from mrd.simulate import iter_run\n"
         "out = Path(sys.argv[1]); src = out.parent / 'src'; src.mkdir(parents=True); out.mkdir()\n"
+        "small = lambda m: load_scenario(m).width * load_scenario(m).height <= 32 * 32\n"
+        "names = [m for m in list_scenarios('paper') if small(m)][:20]\n"
         "orig = []\n"
-        "for name in small_scenes(20):\n"
+        "for name in names:\n"
         "    p = src / (name.replace('/', '_') + '.rrd')\n"
         "    record_run(iter_run(load_scenario(name), 'mrdstar'), RerunRecorder(p)); orig.append(p)\n"
         "for i in range(1000):\n"
         "    f = orig[i % len(orig)]; shutil.copy(f, out / f'{i:05d}-{f.name}')\n"
-    )
-    subprocess.run([sys.executable, "-c", code, str(small / "runs"), str(REPO / "benchmarks")],
-                   env=env, cwd=REPO, check=True)  # fmt: skip
+    )  # the scenes of bench_analysis.small_scenes(20), written out: the base tree may lack that module
+    subprocess.run([sys.executable, "-c", code, str(small / "runs")], env=env, cwd=tree, check=True)
     spec = root / "batch.toml"
     spec.write_text(
         'scenarios = ["paper", "deadlock"]\nplanners = ["mrdstar", "naive"]\n'
-        f"seeds = {list(range(seeds))}\ndetail = \"summary\"\n"
+        f'seeds = {list(range(seeds))}\ndetail = "summary"\n'
     )
-    subprocess.run([sys.executable, "-c", "from mrd.cli import main; main()", "batch", str(spec), "--out",
-                    str(root / "batch"), "-j", "2"], env=env, check=True, capture_output=True)  # fmt: skip
+    cli = [sys.executable, "-c", "from mrd.cli import main; main()"]
+    batch = [*cli, "batch", str(spec), "--out", str(root / "batch"), "-j", "2"]
+    subprocess.run(batch, env=env, cwd=tree, check=True, capture_output=True)
     return {"small": small / "runs", "batch": root / "batch" / "runs"}
 
 
@@ -110,12 +119,17 @@ def main() -> None:
         root = Path(d)
         base = _worktree(args.base, root / "base")
         try:
-            data = _corpora(root / "data", args.batch_seeds)
+            data = _corpora(root / "data", args.batch_seeds, base)
+            data2 = _corpora(root / "data2", args.batch_seeds, REPO)
             small, batch = str(data["small"]), str(data["batch"])
             cases = {
                 "analyze small runs (table)": ["analyze", small],
                 "analyze batch folder (table)": ["analyze", batch],
                 "analyze batch folder --format json": ["analyze", batch, "--format", "json"],
+            }
+            new_only = {
+                "schema 2: analyze small runs (table)": ["analyze", str(data2["small"])],
+                "schema 2: analyze batch folder (table)": ["analyze", str(data2["batch"])],
             }
             trees = {"base": base, "new": REPO}
             print(f"base = {args.base}, new = this tree; CPU s (child user+sys) and wall s, median of "
@@ -141,6 +155,14 @@ def main() -> None:
                 cells = [f"{name}, {runs} runs", f"{b[0]:.2f} ({sb})", f"{n[0]:.2f} ({sn})",
                          f"{b[0] / n[0]:.2f}x", f"{b[1]:.2f}", f"{n[1]:.2f}", f"{runs / n[0]:.0f}"]
                 print("| " + " | ".join(cells) + " |")
+            for name, argv in new_only.items():
+                timed = [_run(REPO, argv)[:2] for _ in range(args.repeats)]
+                runs = len(list(Path(argv[1]).glob("*.rrd")))
+                c = statistics.median(t[0] for t in timed)
+                w = statistics.median(t[1] for t in timed)
+                lo, hi = min(t[0] for t in timed), max(t[0] for t in timed)
+                cells = [f"{name}, {runs} runs", "-", f"{c:.2f} ({lo:.2f}-{hi:.2f})", "-", "-", f"{w:.2f}"]
+                print("| " + " | ".join([*cells, f"{runs / c:.0f}"]) + " |")
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
                            capture_output=True)  # fmt: skip

@@ -102,6 +102,23 @@ def test_a_builtin_name_cannot_reach_outside_the_datasets_folder(
     assert "no scenario file or built-in scenario" in _one_error(["run", "batches/paper"], capsys)
 
 
+def _fake_viewer(calls: list[list[str]], envs: list[dict[str, str]]) -> type:
+    """A stand-in for ``subprocess.Popen`` that records the viewer's command and exits at once."""
+
+    class FakeViewer:
+        def __init__(self, cmd: list[str], env: dict[str, str], **_: object) -> None:
+            calls.append([str(c) for c in cmd])
+            envs.append(env)
+
+        def wait(self, timeout: float | None = None) -> int:
+            return 0
+
+        def poll(self) -> int:
+            return 0
+
+    return FakeViewer
+
+
 def test_view_passes_the_file_after_a_double_dash(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -113,13 +130,7 @@ def test_view_passes_the_file_after_a_double_dash(
     (tmp_path / "w.rrd").rename(rrd)
     calls: list[list[str]] = []
     envs: list[dict[str, str]] = []
-
-    def call(cmd: list[str], env: dict[str, str]) -> int:
-        calls.append([str(c) for c in cmd])
-        envs.append(env)
-        return 0
-
-    monkeypatch.setattr(subprocess, "call", call)
+    monkeypatch.setattr(subprocess, "Popen", _fake_viewer(calls, envs))
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     capsys.readouterr()
@@ -172,7 +183,7 @@ def test_view_of_a_folder_opens_every_recording_in_it(
     with pytest.raises(SystemExit):
         main(["record", "paper/cst3-*", "-o", str(tmp_path / "runs")])
     calls: list[list[str]] = []
-    monkeypatch.setattr(subprocess, "call", lambda cmd, **kw: calls.append([str(c) for c in cmd]) or 0)
+    monkeypatch.setattr(subprocess, "Popen", _fake_viewer(calls, []))
     with pytest.raises(SystemExit) as exc:
         main(["view", "--web", str(tmp_path / "runs")])
     assert exc.value.code == 0
@@ -190,8 +201,8 @@ def test_view_names_a_file_that_is_not_a_recording_before_anything_else(
 ) -> None:
     import subprocess
 
-    calls: list[object] = []
-    monkeypatch.setattr(subprocess, "call", lambda *a, **kw: calls.append(a) or 0)
+    calls: list[list[str]] = []
+    monkeypatch.setattr(subprocess, "Popen", _fake_viewer(calls, []))
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     notes = tmp_path / "README.md"

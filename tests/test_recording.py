@@ -6,6 +6,7 @@ and compares it with the events the planner yielded, kept aside while recording.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -524,10 +525,33 @@ def test_view_without_display_suggests_web_viewer(tmp_path: Path, monkeypatch: p
     assert result.exit_code == 2 and "mrd view --web" in result.output and "rerun --web" not in result.output
 
 
-def test_view_web_serves_the_url_it_prints(tmp_path: Path) -> None:
-    """The real `mrd view --web`: the printed address answers on loopback, with the viewer's page."""
+def _viewer_children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _gone(pid: int, within: float = 10.0) -> bool:
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+            # a zombie (exited, not yet reaped by init) counts as gone
+            if Path(f"/proc/{pid}/stat").read_text().split(") ")[-1].startswith("Z"):
+                return True
+        except (ProcessLookupError, FileNotFoundError):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGKILL])
+def test_view_web_serves_the_url_it_prints_and_never_outlives_mrd(tmp_path: Path, stop: int) -> None:
+    """The real `mrd view --web`: the printed address answers on loopback with the viewer's page; when
+    mrd is stopped (SIGTERM) or killed (SIGKILL), its viewer goes too."""
     import urllib.request
 
+    if not Path("/proc/self/task").exists():
+        pytest.skip("needs Linux /proc to find the viewer process")
     f = tmp_path / "r.rrd"
     record_run(iter(tiny_run()), RerunRecorder(f, detail="summary"))
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
@@ -535,6 +559,7 @@ def test_view_web_serves_the_url_it_prints(tmp_path: Path) -> None:
         [sys.executable, "-c", "from mrd.cli import main; main()", "view", "--web", str(f)],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    viewers: list[int] = []
     try:
         assert proc.stderr is not None
         first = proc.stderr.readline()
@@ -550,9 +575,17 @@ def test_view_web_serves_the_url_it_prints(tmp_path: Path) -> None:
                 assert time.monotonic() < deadline and proc.poll() is None, "web viewer never answered"
                 time.sleep(0.3)
         assert resp.status == 200 and "<html" in page.lower()
+        viewers = _viewer_children(proc.pid)
+        assert len(viewers) == 1
+        proc.send_signal(stop)
+        proc.wait(timeout=15)
+        assert _gone(viewers[0]), "the viewer outlived mrd"
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        if proc.poll() is None:
+            proc.kill()
+        for pid in viewers:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_sigint_leaves_no_recording(tmp_path: Path) -> None:

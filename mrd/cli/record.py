@@ -6,9 +6,11 @@ Ctrl-C, a full disk) leaves no file under the final name.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -283,8 +285,41 @@ def view_command(
         raise fail(f"no display to open a viewer window on; try: mrd view --web {file} (serves on 127.0.0.1)")
     else:
         cmd = [exe, "--", *paths]
+    raise typer.Exit(run_viewer(cmd, env))
+
+
+def _die_with_parent() -> None:
+    """In the viewer's process, before it starts (Linux): get SIGTERM when mrd dies, even by SIGKILL."""
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def run_viewer(cmd: list[str], env: dict[str, str]) -> int:
+    """Run the viewer until it exits; its exit status (130 after Ctrl-C). The viewer never outlives mrd: a
+    SIGTERM to mrd is passed on, and on Linux the viewer also gets one if mrd is killed outright (a
+    web viewer left behind keeps serving, and one was seen spinning a core)."""
+    proc = subprocess.Popen(cmd, env=env, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+
+    def forward(signum: int, _frame: object) -> None:
+        proc.send_signal(signum)
+
+    previous = signal.signal(signal.SIGTERM, forward)
     try:
-        code = subprocess.call(cmd, env=env)
-    except KeyboardInterrupt:
-        raise typer.Exit(130) from None
-    raise typer.Exit(code)
+        code = proc.wait()
+        return 128 - code if code < 0 else code  # killed by signal k: the shell's 128 + k
+    except KeyboardInterrupt:  # the terminal sent SIGINT to both; give the viewer a moment to stop
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
