@@ -96,6 +96,23 @@ FIELD_FLUSH_BYTES = 32 * 2**20
 HEADING_LENGTH = 0.75
 """Length of a heading arrow in cells: it sticks out of the robot's disc (radius 0.35)."""
 
+
+
+def heading_arrows(
+    centres: npt.NDArray[np.float32], steps: npt.NDArray[np.float32], width: int, height: int
+) -> npt.NDArray[np.float32]:
+    """``HEADING_LENGTH`` x each unit step ``(dx, dy)`` from each cell centre, shortened where it would
+    leave the map: a robot on an edge cell heading outward (typically at its goal, at the last step) gets
+    an arrow that ends on the map's border."""
+    room = np.full(len(centres), HEADING_LENGTH, dtype=np.float64)
+    for axis, size in ((0, width), (1, height)):
+        d, c = steps[:, axis].astype(np.float64), centres[:, axis].astype(np.float64)
+        safe = np.where(d == 0, 1.0, d)
+        limit = np.where(d > 0, (size - c) / safe, np.where(d < 0, c / -safe, np.inf))
+        room = np.minimum(room, limit)
+    return (steps * room[:, None]).astype(np.float32)
+
+
 MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (0, "free", (235, 235, 235)),
     (1, "obstacle", (40, 40, 40)),
@@ -340,6 +357,7 @@ class RerunRecorder:
         self._names = entity_names(self._ids)
         self._standard = self.detail != "summary"
         height, width = (int(v) for v in start.truth.shape)
+        self._map_size = (width, height)
         self._fields = self.detail == "full" and width * height <= FIELD_CELL_LIMIT
         self._order = list(range(n))
         self._rgba = [rgba(robot_rgb(i)) for i in range(n)]
@@ -737,7 +755,7 @@ class RerunRecorder:
             rows = len(pos_steps)
             robot_xy = xy.reshape(rows, n, 2)
             vectors = np.asarray(DIRECTIONS, dtype=np.float32)[np.asarray(heading, dtype=np.int64) % 8]
-            arrows = (vectors * np.float32(HEADING_LENGTH)).reshape(rows, n, 2)
+            arrows = heading_arrows(xy, vectors, *self._map_size).reshape(rows, n, 2)
             for i, name in enumerate(self._names):
                 disc = schema.robot_disc(name)
                 own = vec2(robot_xy[:, i])

@@ -405,6 +405,34 @@ def test_tiny_run_exact_values(tmp_path: Path) -> None:
     assert vx < 0 and vy == 0
 
 
+def test_heading_arrows_stay_on_the_map(tmp_path: Path) -> None:
+    """Robots on edge cells heading outward (the demo's robots arrive at goals on the border) get arrows
+    that end on the border; every other arrow keeps its full length (0.75 x the unit step)."""
+    from mrd.moves import DIRECTIONS
+
+    sc = load_scenario("paper/demo")
+    path = tmp_path / "demo.rrd"
+    record_run(iter_run(sc, "mrdstar", plans=True), RerunRecorder(path))
+    height, width = sc.height, sc.width
+    clipped = full = 0
+    for rid in [r.id for r in sc.robots]:
+        origins = rows(path, f"/world/robots/{rid}", "Arrows2D:origins")
+        vectors = rows(path, f"/world/robots/{rid}", "Arrows2D:vectors")
+        assert len(origins) == len(vectors) > 0
+        for o_row, v_row in zip(origins, vectors, strict=True):
+            (ox, oy), (vx, vy) = o_row["Arrows2D:origins"][0], v_row["Arrows2D:vectors"][0]
+            tip = (ox + vx, oy + vy)
+            assert -1e-6 <= tip[0] <= width + 1e-6 and -1e-6 <= tip[1] <= height + 1e-6, (rid, tip)
+            step = (round(vx / abs(vx)) if vx else 0, round(vy / abs(vy)) if vy else 0)
+            assert step in DIRECTIONS
+            if math.isclose(math.hypot(vx, vy), 0.75 * math.hypot(*step), rel_tol=1e-6):
+                full += 1
+            else:
+                clipped += 1
+                assert min(tip[0], width - tip[0], tip[1], height - tip[1]) < 1e-6  # ends on the border
+    assert clipped > 0 and full > clipped
+
+
 def test_zero_step_run(tmp_path: Path) -> None:
     """Every robot starts on its goal: T = 0, positions at step 0 only, no moves."""
     start, *_ = tiny_run()
