@@ -538,6 +538,14 @@ class RerunRecorder:
             static=True,
         )
         show = n <= LABEL_ROBOTS
+        if show:  # the ids in white (a disc's own label takes the disc's colour: unreadable on dark ones)
+            rec.log(
+                schema.LABELS,
+                rr.Points2D.from_fields(
+                    labels=self._ids, colors=[255, 255, 255], radii=0.0, show_labels=True, draw_order=40.0
+                ),
+                static=True,
+            )
         if not self._standard:
             # summary detail (batches): the positions batch is drawn as is, no per-robot copies (they
             # double the file); the layout shows /positions
@@ -545,7 +553,7 @@ class RerunRecorder:
             rec.log(
                 schema.POSITIONS,
                 rr.Points2D.from_fields(
-                    class_ids=class_ids, labels=self._ids, radii=0.35, draw_order=30.0, show_labels=show
+                    class_ids=class_ids, labels=self._ids, radii=0.35, draw_order=30.0, show_labels=False
                 ),
                 static=True,
             )
@@ -558,7 +566,7 @@ class RerunRecorder:
             static.add(disc, POINTS_LABELS, strs([self._ids[i]]))
             static.add(disc, POINTS_RADII, pa.array([0.35], pa.float32()))
             static.add(disc, POINTS_DRAW_ORDER, pa.array([30.0], pa.float32()))
-            static.add(disc, POINTS_SHOW_LABELS, pa.array([show], pa.bool_()))
+            static.add(disc, POINTS_SHOW_LABELS, pa.array([False], pa.bool_()))  # hover shows it
             static.add(disc, ARROWS_CLASS_IDS, pa.array([i], pa.uint16()))
             static.add(disc, ARROWS_DRAW_ORDER, pa.array([31.0], pa.float32()))
             static.add(disc, ARROWS_SHOW_LABELS, pa.array([False], pa.bool_()))
@@ -749,6 +757,8 @@ class RerunRecorder:
         per_row = at_pos.offsets([n] * len(pos_steps))
         xy = centres(pos_x, pos_y)
         at_pos.add(schema.POSITIONS, POINTS_POS, vec2(xy), per_row)
+        if n <= LABEL_ROBOTS:
+            at_pos.add(schema.LABELS, POINTS_POS, vec2(xy), per_row)
         # per robot (what the viewer draws): its own arrays, not slices of one (Rerun reads a plain column
         # that is a slice with an offset wrongly: nothing was drawn)
         if standard:

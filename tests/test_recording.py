@@ -266,7 +266,8 @@ def test_fast_columns_are_what_rerun_archetypes_write(tmp_path: Path) -> None:
         (
             "p",
             rr.Points2D(
-                xy, class_ids=[0, 1], labels=["a", "b"], radii=0.3, draw_order=1.0, show_labels=False
+                xy, class_ids=[0, 1], labels=["a", "b"], radii=0.3, draw_order=1.0, show_labels=False,
+                colors=[1, 2],
             ),
         ),
         ("a", rr.Arrows2D(origins=xy, vectors=xy, class_ids=[0, 1], show_labels=False, draw_order=1.0)),
@@ -657,13 +658,30 @@ def test_markers_outline_the_robots_of_each_steps_conflicts_and_escapes(tmp_path
     assert "AUV" in static_values(path, "/legend")["TextDocument:text"][0]
 
 
-def test_robot_labels_are_drawn_only_for_a_few_robots(tmp_path: Path) -> None:
+@pytest.mark.parametrize("detail", ["summary", "standard"])
+def test_robot_labels_are_white_and_drawn_only_for_a_few_robots(tmp_path: Path, detail: str) -> None:
+    """Up to 16 robots the ids are drawn in white at the robots' cells (a disc's own label takes its
+    colour, unreadable on dark ones); the discs keep their labels for hover but do not draw them."""
     few = tmp_path / "few.rrd"
-    record("paper/crowding-fig38", few)
-    assert static_values(few, "/world/robots/R1")["Points2D:show_labels"] == [True]
+    kept: list[Event] = []
+    record_run(tee(iter_run(load_scenario("paper/crowding-fig38"), "mrdstar"), kept),
+               RerunRecorder(few, detail=detail))  # fmt: skip
+    start = kept[0]
+    assert isinstance(start, RunStart)
+    labels = static_values(few, "/world/labels")
+    assert labels["Points2D:labels"] == list(start.robot_ids) and labels["Points2D:show_labels"] == [True]
+    assert labels["Points2D:colors"] == [0xFFFFFFFF]
+    drawn = rows(few, "/world/labels", "Points2D:positions")
+    positions = {r["step"]: [cell_of(c) for c in r["Points2D:positions"]] for r in drawn}
+    assert positions[0] == list(start.starts)
+    for ev in kept[1:-1]:
+        assert isinstance(ev, StepRecord)
+        assert positions[ev.step + 1] == [rs.next_position for rs in ev.robots]
+    disc = "/world/robots/R1" if detail == "standard" else "/positions"
+    assert static_values(few, disc)["Points2D:show_labels"] == [False]
     many = tmp_path / "many.rrd"
-    record("deadlock/room-8x8-20", many)
-    assert static_values(many, "/world/robots/R20")["Points2D:show_labels"] == [False]
+    record("deadlock/room-8x8-20", many, detail=detail)
+    assert "/world/labels" not in entity_paths(many)
 
 
 def test_full_detail_layout_has_g_and_rhs_views(tmp_path: Path) -> None:
