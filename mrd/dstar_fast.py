@@ -8,6 +8,7 @@ reference runs). The first call in a process compiles the kernel, or loads it fr
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from typing import Any
@@ -37,8 +38,26 @@ def make_dstar(
 ) -> DStarLite:  # fmt: skip
     """The fastest available D* Lite for one robot (see the module docstring)."""
     if kernel_available():
+        warm_up()
         return FastDStarLite(blocked, start, goal, model, tie_break)
     return DStarLite(blocked, start, goal, model, tie_break)
+
+
+@functools.cache
+def warm_up() -> None:
+    """Run every compiled entry point once per process, on a 3 x 3 grid, before any search is timed.
+
+    The first call of each loads it from numba's on-disk cache (or compiles it on a fresh install): that
+    used to be charged to the first robot's initial plan and to the first robot's first repair, whose
+    recorded replan times were 4-7 ms against 20-100 us for every later one (and set the plot's scale).
+    """
+    d = FastDStarLite(np.zeros((3, 3), dtype=bool), (0, 0), (2, 2))
+    d.compute_shortest_path()
+    d.next_move()
+    d.path(max_len=4)
+    d.move_start((1, 0))
+    d.set_blocked((1, 1), True)
+    d.update()
 
 
 class FastDStarLite(DStarLite):

@@ -7,7 +7,7 @@ the per-robot metrics and the conflict log beside it, and the ``step`` timeline 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -24,15 +24,30 @@ FIELD_VIEWS = 8
 """At full detail, g and rhs views (one tab each) for the first this many robots."""
 
 
-def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[str]) -> rrb.Blueprint:
+def _y_axis(tops: Mapping[str, float] | None, series: str) -> rrb.ScalarAxis | None:
+    """From 0 to a tenth above the series' largest value after step 0 (at least 1); None: automatic."""
+    if tops is None or series not in tops:
+        return None
+    return rrb.ScalarAxis(range=(0.0, max(1.0, 1.1 * float(tops[series]))))
+
+
+def make_blueprint(
+    width: int,
+    height: int,
+    detail: str,
+    robot_paths: Sequence[str],
+    series_tops: Mapping[str, float] | None = None,
+) -> rrb.Blueprint:
     """The default blueprint of a recording of a ``width`` x ``height`` map.
 
     ``robot_paths`` are the ``<id>`` segments used under ``/robots/`` (schema: docs/recording-schema.md).
-    Summary recordings have no metrics or events, so they get the grid view alone.
+    Summary recordings have no metrics or events, so they get the grid view alone. ``series_tops``: the
+    largest ``expansions`` and ``replan_us`` from step 1 on, the tops of the plots' y axes (the plots
+    start at step 1, but the viewer scales them to include step 0's initial plan, which flattened the rest).
     """
     # one entry per robot: view contents only match a whole path or a "/**" suffix, not "/robots/*/path"
-    # the robots as drawn: one entity each (/world/robots/<id>); /world/robots itself holds all positions
-    # in one batch for analysis and is hidden, or every robot would be drawn twice
+    # the robots as drawn: one entity each (/world/robots/<id>); /positions (all of them in one batch, for
+    # analysis) is outside /world, or every robot would be drawn twice
     grid_contents = ["+ /world/**"] if detail != "summary" else ["+ /world/**", f"+ {schema.POSITIONS}"]
     for rid in robot_paths:
         grid_contents += [f"+ /robots/{rid}/path", f"+ /robots/{rid}/auv"]
@@ -64,6 +79,7 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
                 contents=expansions,
                 time_ranges=[after_initial],
                 plot_legend=plot_legend,
+                axis_y=_y_axis(series_tops, "expansions"),
             ),
             rrb.TimeSeriesView(
                 name="Replan time (µs)",
@@ -71,6 +87,7 @@ def make_blueprint(width: int, height: int, detail: str, robot_paths: Sequence[s
                 contents=replan,
                 time_ranges=[after_initial],
                 plot_legend=plot_legend,
+                axis_y=_y_axis(series_tops, "replan_us"),
             ),
             rrb.TextLogView(name="Conflicts", origin=schema.LOG),
             legend,

@@ -387,8 +387,9 @@ class RerunRecorder:
         self._rec = rec
         rec.set_log_time_enabled(False)
         self._stream = rr.binary_stream(recording=rec)
-        layout = "standard" if self.detail == "full" and not self._fields else self.detail  # no fields
-        _send_default_blueprint(rec, make_blueprint(width, height, layout, self._names))
+        # the layout is sent at the end, when the plots' y ranges are known (the file is written then)
+        self._layout = "standard" if self.detail == "full" and not self._fields else self.detail  # no fields
+        self._series_tops = {"expansions": 0.0, "replan_us": 0.0}
         rec.send_recording_name(f"{start.scenario} · {start.planner} · seed {start.seed}")
         rec.send_property(
             schema.PROPERTY_GROUP,
@@ -477,6 +478,9 @@ class RerunRecorder:
         self._mark_unreached(end)
         self._flush(final=(end.steps, list(end.final_positions)))
         self._flush_fields()
+        width, height = self._map_size
+        layout = make_blueprint(width, height, self._layout, self._names, self._series_tops)
+        _send_default_blueprint(rec, layout)
         rec.send_property(
             schema.PROPERTY_GROUP,
             rr.AnyValues(
@@ -602,6 +606,10 @@ class RerunRecorder:
         else:
             b.expansions.append(0.0)
         b.replan_us.append(float(rs.replan_us))
+        if t >= 1:  # the plots' y axes: per-step replans, not the initial plan of step 0
+            tops = self._series_tops
+            tops["expansions"] = max(tops["expansions"], b.expansions[-1])
+            tops["replan_us"] = max(tops["replan_us"], b.replan_us[-1])
         if rs.discovered:
             b.belief_steps.append(t)
             b.belief_n.append(len(rs.discovered))

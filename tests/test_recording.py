@@ -684,6 +684,34 @@ def test_robot_labels_are_white_and_drawn_only_for_a_few_robots(tmp_path: Path, 
     assert "/world/labels" not in entity_paths(many)
 
 
+def test_the_plots_y_axes_fit_the_per_step_replans(tmp_path: Path) -> None:
+    """The plots start at step 1, but the viewer scaled them to include step 0's initial plan (a single
+    "0" tick under one spike): their y axes run from 0 to a tenth above the largest value after step 0."""
+    path = tmp_path / "demo.rrd"
+    res = record("paper/demo", path)
+    top = {"expansions": 0.0, "replan_us": 0.0}
+    for rid in res.start.robot_ids:
+        for metric in top:
+            for r in rows(path, f"/metrics/{rid}/{metric}", "Scalars:scalars"):
+                if r["step"] >= 1:
+                    top[metric] = max(top[metric], r["Scalars:scalars"][0])
+    reader = rr.chunk.RrdReader(path)
+    (bp,) = reader.blueprints()
+    ranges = {}
+    names = {}
+    for chunk in reader.stream(store=bp).to_chunks():
+        d = chunk.to_record_batch().to_pydict()
+        ent = str(chunk.entity_path)
+        if "ViewBlueprint:display_name" in d:
+            names[ent] = d["ViewBlueprint:display_name"][0][0]
+        for k, v in d.items():
+            if k.startswith("ScalarAxis") and k.endswith("range"):
+                ranges[ent.rsplit("/", 1)[0]] = v[0][0]
+    by_name = {names[e]: r for e, r in ranges.items() if e in names}
+    assert by_name["Expansions per step"] == pytest.approx([0.0, 1.1 * top["expansions"]])
+    assert by_name["Replan time (µs)"] == pytest.approx([0.0, max(1.0, 1.1 * top["replan_us"])])
+
+
 def test_full_detail_layout_has_g_and_rhs_views(tmp_path: Path) -> None:
     path = tmp_path / "full.rrd"
     record("paper/demo", path, detail="full")
