@@ -11,6 +11,8 @@ from collections.abc import Mapping, Sequence
 
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.archetypes import TextLogColumns
+from rerun.blueprint.encodings import TextLogColumn
 
 from mrd import schema
 
@@ -22,6 +24,15 @@ LEGEND_ROBOTS = 16
 """Time-series legends are shown up to this many robots (beyond, they list a few and hide the plot)."""
 FIELD_VIEWS = 8
 """At full detail, g and rhs views (one tab each) for the first this many robots."""
+
+
+_LOG_COLUMNS = TextLogColumns(
+    text_log_columns=[
+        TextLogColumn("LogLevel"),
+        TextLogColumn("Body"),
+        TextLogColumn("EntityPath", visible=False),
+    ]
+)
 
 
 def _y_axis(tops: Mapping[str, float] | None, series: str) -> rrb.ScalarAxis | None:
@@ -89,7 +100,8 @@ def make_blueprint(
                 plot_legend=plot_legend,
                 axis_y=_y_axis(series_tops, "replan_us"),
             ),
-            rrb.TextLogView(name="Conflicts", origin=schema.LOG),
+            # one log entity: its cut-off path column would take the room the messages need
+            rrb.TextLogView(name="Conflicts", origin=schema.LOG, columns=_LOG_COLUMNS),
             legend,
             row_shares=[1, 1, 1, 1],
         )
