@@ -62,6 +62,7 @@ from .arrow_columns import (
     POINTS_SHOW_LABELS,
     SCALARS,
     SERIES_COLORS,
+    SERIES_NAMES,
     STRIP2,
     STRIPS,
     STRIPS_COLORS,
@@ -574,6 +575,11 @@ class RerunRecorder:
             static.add(disc, ARROWS_CLASS_IDS, pa.array([i], pa.uint16()))
             static.add(disc, ARROWS_DRAW_ORDER, pa.array([31.0], pa.float32()))
             static.add(disc, ARROWS_SHOW_LABELS, pa.array([False], pa.bool_()))
+            # the plots' line colour and legend name, once: per row, the legend showed no robot colours
+            for metric in ("expansions", "replan_us"):
+                series = schema.metric_entity(name, metric)
+                static.add(series, SERIES_COLORS, pa.array([self._rgba[i]], pa.uint32()))
+                static.add(series, SERIES_NAMES, strs([self._ids[i]]))
         static.send(rec)
 
     # ------------------------------------------------------------------ buffering
@@ -875,11 +881,9 @@ class RerunRecorder:
             if standard:
                 expansions = per_robot([b.expansions for b in robots], np.float64)
                 replan = per_robot([b.replan_us for b in robots], np.float64)
-                colors = slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), m)), every)
                 for i, name in enumerate(self._names):
                     for metric, values in (("expansions", expansions[i]), ("replan_us", replan[i])):
                         at_move.add(schema.metric_entity(name, metric), SCALARS, values)
-                        at_move.add(schema.metric_entity(name, metric), SERIES_COLORS, colors[i])
             at_move.send(rec)
 
         if run.conf_steps:

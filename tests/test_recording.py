@@ -402,6 +402,13 @@ def test_tiny_run_exact_values(tmp_path: Path) -> None:
     assert [(r["step"], [cell_of(c) for c in r["Boxes2D:centers"]]) for r in sensed] == [(1, [(3, 2)])]
     heads = rows(path, "/world/robots/b_2", "Arrows2D:vectors")
     assert len(heads) == 4
+    from mrd.palette import robot_rgb
+
+    r, g, b = robot_rgb(1)
+    series = static_values(path, "/metrics/b_2/replan_us")  # once, static: the plot legend shows it
+    assert series["SeriesLines:names"] == ["b/2"]
+    assert series["SeriesLines:colors"] == [r << 24 | g << 16 | b << 8 | 255]
+    assert "SeriesLines:colors" not in rows(path, "/metrics/b_2/replan_us")[0]
     vx, vy = heads[-1]["Arrows2D:vectors"][0]  # b/2 ends moving west
     assert vx < 0 and vy == 0
 
