@@ -1073,10 +1073,11 @@ def combine(items: Iterable[RawRun | RecordingError]) -> Loaded:
     )  # fmt: skip
 
 
-POOL_MIN_SECONDS = 20.0
+POOL_MIN_SECONDS = 4.0
 """Worker processes are started only for loads estimated to take longer than this in one process: each
-worker costs about half a second of CPU to start (imports) plus the pickling of what it read, and on
-shared CPUs it can be slower than one process even in wall time."""
+worker costs about half a second of CPU to start (imports) plus the pickling of what it read. Measured on
+2 idle CPUs (1,000 small recordings and subsets of them): two workers save 4% of the wall time on a 1.5 s
+load (at +50% CPU), 11% on 2.7 s (+46%) and 28% on 4.8 s (+24%)."""
 BATCH_SIZE = 32
 """Files read and decoded together (one Arrow/numpy pass per kind of column; bounded so that progress
 moves and memory stays small)."""

@@ -217,5 +217,10 @@ def test_workers_do_not_change_the_analysis(recorded: list[Path]) -> None:
         assert getattr(one, name).equals(getattr(two, name)), name
 
 
-def test_short_loads_start_no_workers() -> None:
-    assert ld.auto_workers(1000, 0.004) == 1  # 4 s of work: a pool costs more than it saves
+def test_short_loads_start_no_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ld.os, "getloadavg", lambda: (1.0, 1.0, 1.0))  # only this process runs
+    monkeypatch.setattr(ld, "usable_cpus", lambda: 2)
+    assert ld.auto_workers(500, 0.004) == 1  # 2 s of work: a pool saves little and costs half again
+    assert ld.auto_workers(2000, 0.004) == 2  # 8 s: two idle CPUs pay
+    monkeypatch.setattr(ld.os, "getloadavg", lambda: (2.0, 2.0, 2.0))  # another process holds a CPU
+    assert ld.auto_workers(2000, 0.004) == 1
