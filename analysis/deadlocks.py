@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from typing import Literal
 
 import numpy as np
@@ -107,8 +107,14 @@ def stalls(
     distance: Distance = "octile",
     maps: Mapping[str, npt.NDArray[np.uint8]] | None = None,
     runs: pd.DataFrame | None = None,
+    *,
+    final_for: Collection[tuple[str, int]] = (),
 ) -> pd.DataFrame:
-    """Stall episodes: >= k consecutive moves from off-goal cells without a new best distance to the goal."""
+    """Stall episodes: >= k consecutive moves from off-goal cells without a new best distance to the goal.
+
+    For the robots in ``final_for`` (``(run, robot index)``) also the episode, however short, that lasts
+    to the end of the run with the robot off its goal: ``detect`` asks for it for robots that never
+    arrived and are in no other episode (a planner that gave up after one step leaves them stuck)."""
     if k < 1:
         raise ValueError(f"k must be at least 1, got {k}")
     s = steps_with_goals(steps, robots)
@@ -129,8 +135,11 @@ def stalls(
     if stuck.any():
         lengths = np.bincount(run_id[stuck])
         starts = np.flatnonzero(begins)
-        for b, length in zip(starts, lengths, strict=True):
-            if length >= k:
+        wanted = set(final_for)
+        for b, length in zip(starts.tolist(), lengths.tolist(), strict=True):
+            after = b + length  # the robot's row after the episode: its last row if the episode lasts
+            final = bool(last[after] and not at_goal[after])
+            if length >= k or (final and (str(s[n.RUN].iat[b]), int(s[n.ROBOT].iat[b])) in wanted):
                 rows.append(
                     {
                         n.RUN: s[n.RUN].iat[b],
@@ -326,6 +335,19 @@ def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.Da
     return episodes_frame(rows)
 
 
+def _unreached(steps: pd.DataFrame, robots: pd.DataFrame) -> list[tuple[str, int]]:
+    """(run, robot index) of the robots not on their goals at the end of their runs."""
+    s = steps_with_goals(steps, robots)
+    if s.empty:
+        return []
+    lasts = np.r_[np.flatnonzero(group_starts(s))[1:] - 1, len(s) - 1]
+    off = (s[n.X].to_numpy()[lasts] != s[n.GOAL_X].to_numpy()[lasts]) | (
+        s[n.Y].to_numpy()[lasts] != s[n.GOAL_Y].to_numpy()[lasts]
+    )
+    run, robot = s[n.RUN].to_numpy()[lasts], s[n.ROBOT].to_numpy()[lasts]
+    return [(str(r), int(x)) for r, x in zip(run[off], robot[off], strict=True)]
+
+
 def _resolved(episodes: pd.DataFrame, steps: pd.DataFrame, robots: pd.DataFrame) -> list[bool]:
     """Per episode: is every robot involved at its goal at the end of its run."""
     last = steps.loc[steps.groupby([n.RUN, n.ROBOT])[n.STEP].idxmax(), [n.RUN, n.ROBOT, n.X, n.Y]]
@@ -357,6 +379,16 @@ def detect(
         revisits(steps, min_visits=min_visits),
     ]
     parts = [p for p in parts if not p.empty]
+    # a robot that never arrived but is in no episode (its run ended before any detector could see it
+    # stuck, e.g. the planner gave up): its last moves without progress, however few, are its stall
+    covered = {(str(r), int(x)) for p in parts for r, xs in zip(p[n.RUN], p[n.ROBOTS_INVOLVED], strict=True)
+               for x in xs}  # fmt: skip
+    missing = [key for key in _unreached(steps, robots) if key not in covered]
+    if missing:
+        parts.append(
+            stalls(steps, robots, k=2**62, distance=distance, maps=maps, runs=runs, final_for=missing)
+        )
+        parts = [p for p in parts if not p.empty]
     if not parts:
         return episodes_frame([])
     out = pd.concat(parts, ignore_index=True)

@@ -104,6 +104,21 @@ def test_diagonal_crossing_is_found_once() -> None:
     assert dead.empty
 
 
+def test_a_run_cut_short_leaves_its_unarrived_robots_in_unresolved_stalls() -> None:
+    # the planner gave up after 2 steps: R1 waited twice off its goal, R2 moved towards its goal at every
+    # step (cut off while progressing: not stuck), R3 was home; K = 10 would never see R1's short stall
+    s = scene("cut", [[(1, 1), (1, 1), (1, 1)], [(0, 3), (1, 3), (2, 3)], [(4, 4)] * 3],
+              [(5, 1), (6, 3), (4, 4)])  # fmt: skip
+    _, _, dead, run = analyse(*s)
+    assert deadlocks_of(dead, n.STALL) == [(0, (0,))]
+    row = dead.iloc[0]
+    assert int(row[n.DURATION]) == 2 and not bool(row[n.RESOLVED])
+    assert (int(row[n.CELL_X]), int(row[n.CELL_Y])) == (1, 1)
+    assert run.iloc[0][n.UNRESOLVED] == 1 and run.iloc[0][n.STALLS] == 1
+    # the detector alone (no run-level context) keeps its k rule
+    assert dl.stalls(s[0], s[1]).empty
+
+
 def livelock_scene():
     # R1 shuffles (2,1) <-> (3,1) and R2 (5,1) <-> (4,1), in step, for steps 0..6; goals out of reach
     r1 = [(2, 1), (3, 1)] * 3 + [(2, 1)]
