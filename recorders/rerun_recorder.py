@@ -79,7 +79,7 @@ from .arrow_columns import (
     tensors,
     vec2,
 )
-from .blueprint import make_blueprint
+from .blueprint import LEGEND_ROBOTS, make_blueprint
 
 DETAILS: tuple[str, ...] = ("summary", "standard", "full")
 
@@ -575,11 +575,13 @@ class RerunRecorder:
             static.add(disc, ARROWS_CLASS_IDS, pa.array([i], pa.uint16()))
             static.add(disc, ARROWS_DRAW_ORDER, pa.array([31.0], pa.float32()))
             static.add(disc, ARROWS_SHOW_LABELS, pa.array([False], pa.bool_()))
-            # the plots' line colour and legend name, once: per row, the legend showed no robot colours
-            for metric in ("expansions", "replan_us"):
-                series = schema.metric_entity(name, metric)
-                static.add(series, SERIES_COLORS, pa.array([self._rgba[i]], pa.uint32()))
-                static.add(series, SERIES_NAMES, strs([self._ids[i]]))
+            if n <= LEGEND_ROBOTS:
+                # the plots' line colour and legend name, once (per row, the legend showed neither); a
+                # static row is a chunk of its own (~1.7 KB in the file), so only where legends are shown
+                for metric in ("expansions", "replan_us"):
+                    series = schema.metric_entity(name, metric)
+                    static.add(series, SERIES_COLORS, pa.array([self._rgba[i]], pa.uint32()))
+                    static.add(series, SERIES_NAMES, strs([self._ids[i]]))
         static.send(rec)
 
     # ------------------------------------------------------------------ buffering
@@ -881,9 +883,14 @@ class RerunRecorder:
             if standard:
                 expansions = per_robot([b.expansions for b in robots], np.float64)
                 replan = per_robot([b.replan_us for b in robots], np.float64)
+                per_row_colors = n > LEGEND_ROBOTS  # else static (above)
+                if per_row_colors:
+                    colors = slices(pa.array(np.repeat(np.asarray(self._rgba, np.uint32), m)), every)
                 for i, name in enumerate(self._names):
                     for metric, values in (("expansions", expansions[i]), ("replan_us", replan[i])):
                         at_move.add(schema.metric_entity(name, metric), SCALARS, values)
+                        if per_row_colors:
+                            at_move.add(schema.metric_entity(name, metric), SERIES_COLORS, colors[i])
             at_move.send(rec)
 
         if run.conf_steps:

@@ -689,6 +689,9 @@ def test_robot_labels_are_white_and_drawn_only_for_a_few_robots(tmp_path: Path, 
     many = tmp_path / "many.rrd"
     record("deadlock/room-8x8-20", many, detail=detail)
     assert "/world/labels" not in entity_paths(many)
+    if detail == "standard":  # no legends beyond 16 robots: colours per row, no static chunk per series
+        assert static_values(many, "/metrics/R20/expansions") == {}
+        assert "SeriesLines:colors" in rows(many, "/metrics/R20/expansions")[0]
 
 
 def test_the_plots_y_axes_fit_the_per_step_replans(tmp_path: Path) -> None:
