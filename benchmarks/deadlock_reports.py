@@ -24,15 +24,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 BENCH = REPO.parent / "shared" / "benchmarks" / "movingai"
-MAPS = (
-    "random-32-32-10",
-    "random-32-32-20",
-    "room-32-32-4",
-    "maze-32-32-2",
-    "den312d",
-    "warehouse-10-20-10-2-1",
-)
-PLANNERS = ("mrdstar", "mrdstar-no-escape", "mrdstar-paper", "naive", "pymapf-pibt", "pymapf-lacam")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from sweep_deadlock import MAPS, PLANNERS  # noqa: E402  (the same six maps and planners as that sweep)
 
 
 def spec_text(movingai: Path, agents: list[int], planners: list[str]) -> str:
