@@ -98,7 +98,6 @@ HEADING_LENGTH = 0.75
 """Length of a heading arrow in cells: it sticks out of the robot's disc (radius 0.35)."""
 
 
-
 def heading_arrows(
     centres: npt.NDArray[np.float32], steps: npt.NDArray[np.float32], width: int, height: int
 ) -> npt.NDArray[np.float32]:
