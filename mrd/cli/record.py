@@ -252,7 +252,9 @@ def _is_rrd(path: Path) -> bool:
 @app.command("view")
 def view_command(
     file: Path = typer.Argument(..., help="A .rrd recording, or a folder: every .rrd in it."),  # noqa: B008
-    web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 instead of a window."),
+    web: bool = typer.Option(
+        False, "--web", help="Serve the web viewer on 127.0.0.1 instead of a window, and print its address."
+    ),
 ) -> None:
     """Open recordings in the Rerun viewer shipped with rerun-sdk."""
     if file.is_dir():
