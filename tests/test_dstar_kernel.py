@@ -100,3 +100,21 @@ def test_compiled_bfs_matches_the_reference(w: int, h: int, seed: int, cut: bool
     graph = JointGraph.build(walls, occupied, MoveModel("unit", cut))
     for goal in range(w * h):
         assert graph.distances(goal) == graph.distances_reference(goal)
+
+
+def test_the_first_robot_of_a_process_finds_every_kernel_entry_point_loaded() -> None:
+    """``make_dstar`` warms the kernel up once per process, so no timed search pays for loading it: in a
+    fresh process, right after the first ``make_dstar``, every entry point a robot calls has a compiled
+    signature (numba's dispatchers list them), before any search has run."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from mrd import dstar_kernel as k\n"
+        "from mrd.dstar_fast import make_dstar\n"
+        "make_dstar(np.zeros((4, 4), dtype=bool), (0, 0), (3, 3))\n"
+        "print(*(len(f.signatures) for f in (k.compute_shortest_path, k.repair, k.argmin, k.path)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert all(int(v) >= 1 for v in out.split()), out
