@@ -348,14 +348,10 @@ def _unreached(steps: pd.DataFrame, robots: pd.DataFrame) -> list[tuple[str, int
     return [(str(r), int(x)) for r, x in zip(run[off], robot[off], strict=True)]
 
 
-def _resolved(episodes: pd.DataFrame, steps: pd.DataFrame, robots: pd.DataFrame) -> list[bool]:
-    """Per episode: is every robot involved at its goal at the end of its run."""
-    last = steps.loc[steps.groupby([n.RUN, n.ROBOT])[n.STEP].idxmax(), [n.RUN, n.ROBOT, n.X, n.Y]]
-    last = last.merge(robots[[n.RUN, n.ROBOT, n.GOAL_X, n.GOAL_Y]], on=[n.RUN, n.ROBOT])
-    home = last[(last[n.X] == last[n.GOAL_X]) & (last[n.Y] == last[n.GOAL_Y])]
-    arrived = set(zip(home[n.RUN], home[n.ROBOT].astype(int), strict=True))
+def _resolved(episodes: pd.DataFrame, unreached: set[tuple[str, int]]) -> list[bool]:
+    """Per episode: is every robot involved at its goal at the end of its run (none is ``unreached``)."""
     return [
-        all((run, int(r)) in arrived for r in involved)
+        not any((str(run), int(r)) in unreached for r in involved)
         for run, involved in zip(episodes[n.RUN], episodes[n.ROBOTS_INVOLVED], strict=True)
     ]
 
@@ -383,8 +379,9 @@ def detect(
     # stuck, e.g. the planner gave up): its last moves without progress, however few, are its stall
     covered = {(str(r), int(x)) for p in parts for r, xs in zip(p[n.RUN], p[n.ROBOTS_INVOLVED], strict=True)
                for x in xs}  # fmt: skip
-    missing = [key for key in _unreached(steps, robots) if key not in covered]
-    if missing:
+    unreached = set(_unreached(steps, robots))
+    missing = sorted(unreached - covered)
+    if missing:  # k beyond any run's length: only the final episodes of the missing robots
         parts.append(
             stalls(steps, robots, k=2**62, distance=distance, maps=maps, runs=runs, final_for=missing)
         )
@@ -392,7 +389,7 @@ def detect(
     if not parts:
         return episodes_frame([])
     out = pd.concat(parts, ignore_index=True)
-    out[n.RESOLVED] = _resolved(out, steps, robots)
+    out[n.RESOLVED] = _resolved(out, unreached)
     order = {kind: i for i, kind in enumerate(n.DEADLOCK_KINDS)}
     out["_k"] = out[n.KIND].map(order)
     return out.sort_values([n.RUN, n.STEP, "_k"], kind="stable").drop(columns="_k").reset_index(drop=True)

@@ -512,18 +512,6 @@ def violations(steps: pd.DataFrame, maps: MapTable, runs: pd.DataFrame | None = 
     return pd.DataFrame(rows, columns=[n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.CELLS])
 
 
-def collision_counts(viol: pd.DataFrame, run_keys: list[str]) -> pd.DataFrame:
-    """Per run: collisions_<kind> for every validator kind (0 when absent) and collisions (robot-robot)."""
-    counts = viol.groupby([n.RUN, n.KIND]).size().unstack(fill_value=0) if not viol.empty else pd.DataFrame()
-    counts = (
-        counts.reindex(index=run_keys, columns=list(VIOLATION_KINDS), fill_value=0).fillna(0).astype(np.int64)
-    )
-    counts.columns = [n.collision_col(k) for k in counts.columns]
-    counts[n.COLLISIONS] = counts[[n.collision_col(k) for k in COLLISION_KINDS]].sum(axis=1)
-    counts.index.name = n.RUN
-    return counts.reset_index()
-
-
 # ---- per run -------------------------------------------------------------------------------------------
 def run_metrics(
     robot_table: pd.DataFrame,

@@ -9,6 +9,8 @@ from mrd.analysis import metrics as m
 from mrd.analysis import names as n
 from mrd.analysis.metrics import MapTable
 
+from mrd.validate import COLLISION_KINDS, VIOLATION_KINDS
+
 
 def run_metrics_reference(
     robot_table: pd.DataFrame,
@@ -50,7 +52,7 @@ def run_metrics_reference(
     if viol is None and maps is not None:
         viol = m.violations(steps, maps, runs)
     if viol is not None:
-        out = out.merge(m.collision_counts(viol, keys), on=n.RUN, how="left")
+        out = out.merge(collision_counts(viol, keys), on=n.RUN, how="left")
         clean = out[list(n.COLLISION_COLS)].sum(axis=1) == 0
         out[n.SUCCESS] = (out[n.REACHED_ALL] & clean).astype(bool)
     else:  # without the map there is no validator verdict: success is unknown, not assumed
@@ -119,3 +121,16 @@ def revisits_reference(steps: pd.DataFrame, min_visits: int = dl.DEFAULT_MIN_VIS
         for r in hit.to_dict("records")
     ]
     return dl.episodes_frame(rows)
+
+
+def collision_counts(viol: pd.DataFrame, run_keys: list[str]) -> pd.DataFrame:
+    """Per run: collisions_<kind> for every validator kind (0 when absent) and collisions (robot-robot),
+    as the group-by run metrics computed them."""
+    counts = viol.groupby([n.RUN, n.KIND]).size().unstack(fill_value=0) if not viol.empty else pd.DataFrame()
+    counts = (
+        counts.reindex(index=run_keys, columns=list(VIOLATION_KINDS), fill_value=0).fillna(0).astype(np.int64)
+    )
+    counts.columns = [n.collision_col(k) for k in counts.columns]
+    counts[n.COLLISIONS] = counts[[n.collision_col(k) for k in COLLISION_KINDS]].sum(axis=1)
+    counts.index.name = n.RUN
+    return counts.reset_index()

@@ -105,17 +105,15 @@ def discard_recording(task: RunTask) -> None:
 
 def warm_up(plugins: tuple[str, ...]) -> int:
     """Import what runs need (and the plugins) before the driver starts timing this worker."""
-    import numpy as np
-
     import mrd.analysis.deadlocks
     import mrd.analysis.metrics
     import mrd.batch.frames
     import mrd.recorders.rerun_recorder
     import mrd.simulate  # noqa: F401
-    from mrd.dstar_fast import make_dstar
+    from mrd.dstar_fast import kernel_available, warm_up
 
-    # load the compiled D* Lite kernel (numba's cache) now, not inside the first run's time limit
-    make_dstar(np.zeros((2, 2), dtype=bool), (0, 0), (1, 1)).compute_shortest_path()
+    if kernel_available():  # load the compiled kernel (numba's cache) now, not in the first run's limit
+        warm_up()
     load_plugins(plugins)
     return os.getpid()
 
