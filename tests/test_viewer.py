@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mrd.recorders import RerunRecorder, record_run
+from mrd.recorders.rerun_recorder import entity_names
 
 from mrd import palette
 from mrd.scenario import Scenario
@@ -81,15 +82,13 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path, select: int | None) ->
     h, w = truth.shape
     T = res.end.steps
     steps = [0, T // 2, T]
-    robot_id = res.start.robot_ids[select] if select is not None else None
-    shots = render(rrd, steps, tmp_path / "shots", select=robot_id)
-    if robot_id is None:
-        shots = shots + shots
+    name = entity_names(res.start.robot_ids)[select] if select is not None else None
+    shots = render(rrd, steps, tmp_path / "shots", select=name)
+    plain, selected_shots = shots[: len(steps)], shots[len(steps) :] or [None] * len(steps)
     positions = {0: list(res.start.starts)}
     for s in res.steps:
         positions[s.step + 1] = [rs.next_position for rs in s.robots]
-    for t, shot, selected in zip(steps, shots[: len(steps)], shots[len(steps) :], strict=True):
-        assert robot_id is None or selected.name.endswith(f"-{robot_id}.png")
+    for t, shot, selected in zip(steps, plain, selected_shots, strict=True):
         img = _image(shot)
         frame = _map_frame(img, w, h)
         obstacles = list(zip(*np.nonzero(truth == 1), strict=True))
@@ -107,6 +106,7 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path, select: int | None) ->
         ]
         assert not missing, f"step {t}: robots not drawn in their colour at their cell: {missing} ({shot})"
         if select is not None:
+            assert selected is not None and selected.name.endswith(f"-{name}.png")
             _check_selection(img, _image(selected), frame, positions[t][select])
 
 

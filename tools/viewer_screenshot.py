@@ -7,7 +7,8 @@ Needs a Vulkan driver; on a machine without a GPU, Mesa's software one (Debian/U
 (``rr.experimental.ViewerClient``), the recording opened, the time cursor set and paused at each step,
 and the named view (default ``Grid``; ``all`` for the whole window) saved as ``<stem>-step<k>.png``.
 With ``--select R1`` the same steps are shot again with that robot selected (``<stem>-step<k>-R1.png``),
-through the viewer's intra-recording link ``recording://world/robots/R1``, the link a click makes.
+through the viewer's intra-recording link ``recording://world/robots/R1``, the link a click makes. It takes
+the robot's entity name (``/world/robots/<name>``: the id, with characters unsafe in a path as ``_``).
 Used by ``tests/test_viewer.py`` and for looking at layouts by hand.
 """
 
@@ -46,7 +47,7 @@ def render(
     select: str | None = None,
 ) -> list[Path]:
     """PNG files of ``view`` at each step (an int, or ``"end"`` for the last step); with ``select`` (a
-    robot id), then the same steps again with that robot's entity selected."""
+    robot's entity name), then the same steps again with that robot's entity selected."""
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     with headless_viewer(port) as viewer:
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("shots"))
     ap.add_argument("--view", default="Grid", help="a view name of the layout, or 'all'")
     ap.add_argument("--port", type=int, default=9893)
-    ap.add_argument("--select", metavar="ROBOT", help="also shoot the steps with this robot selected")
+    ap.add_argument("--select", metavar="NAME", help="also shoot the steps with this robot selected")
     args = ap.parse_args(argv)
     steps: list[int | str] = [s if s == "end" else int(s) for s in args.steps.split(",")]
     for p in render(args.rrd, steps, args.out, args.view, args.port, args.select):
