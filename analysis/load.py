@@ -40,6 +40,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 from mrd.analysis import names as n
+from mrd.analysis import reading
 
 from mrd import schema
 from mrd.errors import MrdError, quote, shown
@@ -151,6 +152,7 @@ def _open(path: Path) -> Any:
     """A reader of the file (opening reads its footer), through the SDK's public ``rr.chunk.RrdReader``."""
     import rerun as rr
 
+    reading.now_reading(path)  # a supervisor names this file if the SDK aborts the process on it
     return rr.chunk.RrdReader(str(path))
 
 

@@ -2,7 +2,8 @@
 
 It imports nothing at module level: the command line itself (typer) and a command's libraries (numba,
 Rerun, pandas) take a second or more to import, and a Ctrl-C in that time must end like a Ctrl-C at any
-other moment, with status 130 and one line, never a traceback from inside an import.
+other moment, with status 130 and one line, never a traceback from inside an import. The commands that
+decode recordings run in a forked child (``mrd.crash_guard``: the Rerun SDK can abort the process).
 """
 
 from __future__ import annotations
@@ -11,6 +12,14 @@ import sys
 
 
 def main() -> None:
+    from mrd import crash_guard  # the standard library only, so that nothing has started a thread yet
+
+    if crash_guard.wanted(sys.argv[1:]):  # fork first: importing Rerun starts threads
+        sys.exit(crash_guard.run_forked(_run))
+    _run()
+
+
+def _run() -> None:
     try:
         from mrd.cli import main as cli_main
 

@@ -18,11 +18,9 @@ nobody will write its row.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing as mp
 import os
 import signal
-import sys
 import threading
 import time
 from collections import deque
@@ -31,6 +29,7 @@ from multiprocessing.connection import Connection, wait
 from multiprocessing.process import BaseProcess
 from typing import Any
 
+from mrd import parent_death
 from mrd.batch.plan import RunTask
 from mrd.batch.results import CRASHED, DEFAULT_HARD_GRACE, ERROR, POLL_SECONDS
 from mrd.batch.worker import discard_recording, execute, failed_row, hard_timeout_row, warm_up
@@ -47,22 +46,10 @@ def _context() -> Any:
     return mp.get_context("spawn")
 
 
-PR_SET_PDEATHSIG = 1
-"""prctl(2) option: the signal this process gets when its parent exits (Linux)."""
-
-
 def die_with_parent(driver: int) -> bool:
-    """Ask the kernel (Linux) to SIGKILL this process when its parent exits; exit now if the parent
-    ``driver`` is already gone. False where prctl is unavailable (then only the watchdog works)."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        ok = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-    if os.getppid() != driver:  # the driver died before prctl took effect
-        os._exit(0)
-    return bool(ok)
+    """SIGKILL this worker when its parent exits (exit now if the parent ``driver`` is already gone).
+    False where prctl is unavailable (then only the watchdog works)."""
+    return parent_death.die_with_parent(signal.SIGKILL, parent=driver)
 
 
 def _exit_when_orphaned(driver: int) -> None:
