@@ -115,9 +115,21 @@ def stalls(
     For the robots in ``final_for`` (``(run, robot index)``) also the episode, however short, that lasts
     to the end of the run with the robot off its goal: ``detect`` asks for it for robots that never
     arrived and are in no other episode (a planner that gave up after one step leaves them stuck)."""
+    return stalls_in(steps_with_goals(steps, robots), k, distance, maps, runs, final_for=final_for)
+
+
+def stalls_in(
+    s: pd.DataFrame,
+    k: int = DEFAULT_K,
+    distance: Distance = "octile",
+    maps: Mapping[str, npt.NDArray[np.uint8]] | None = None,
+    runs: pd.DataFrame | None = None,
+    *,
+    final_for: Collection[tuple[str, int]] = (),
+) -> pd.DataFrame:
+    """``stalls`` of the steps with goals (``RunTables.steps_with_goals``)."""
     if k < 1:
         raise ValueError(f"k must be at least 1, got {k}")
-    s = steps_with_goals(steps, robots)
     if s.empty:
         return episodes_frame([])
     first = group_starts(s)
@@ -163,40 +175,17 @@ def _runs_of(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def _robot_cycles(xy: npt.NDArray[np.int64], max_period: int, min_repeats: int) -> list[tuple[int, int, int]]:
-    """(period, first step, last step) of the windows in which one robot's positions cycle.
+def _all_cycles(
+    xy: npt.NDArray[np.int64], group: npt.NDArray[np.int64], max_period: int, min_repeats: int
+) -> list[tuple[int, int, int]]:
+    """The windows in which robots' positions cycle, every robot at once: (period, first row, last row)
+    over the rows of a sorted steps table, ``group`` numbering its (run, robot) groups.
 
     Periods are tried from 2 up. Steps inside a window already found (for a shorter period) are set aside:
     for period p only the s with s .. s + p all outside such windows count, and what is left must qualify
     by itself. A window for p that merely restates a shorter cycle (a multiple of its period) is thus not
-    reported again, while a cycle that goes on beyond it is, from the first step after it.
-    """
-    found: list[tuple[int, int, int]] = []
-    covered = np.zeros(len(xy), dtype=bool)
-    for p in range(2, max_period + 1):
-        if len(xy) <= p:
-            break
-        eq = np.all(xy[p:] == xy[:-p], axis=1)
-        for a0, b0 in _runs_of(eq):
-            # s in a0 .. b0 is usable only when none of s .. s + p is covered yet
-            hits = np.convolve(covered[a0 : b0 + p + 1], np.ones(p + 1, dtype=np.int64), mode="valid")
-            for a, b in _runs_of(hits == 0):
-                a, b = a + a0, b + a0
-                if b - a + 1 < (min_repeats - 1) * p + 1:
-                    continue
-                if np.all(xy[a : a + p] == xy[a]):
-                    continue  # constant: waiting, not cycling
-                found.append((p, a, b + p))
-                covered[a : b + p + 1] = True
-    return found
-
-
-def _all_cycles(
-    xy: npt.NDArray[np.int64], group: npt.NDArray[np.int64], max_period: int, min_repeats: int
-) -> list[tuple[int, int, int]]:
-    """``_robot_cycles`` of every robot at once: (period, first row, last row) over the rows of a sorted
-    steps table, ``group`` numbering its (run, robot) groups; the windows are exactly those
-    ``_robot_cycles`` finds robot by robot.
+    reported again, while a cycle that goes on beyond it is, from the first step after it (the windows
+    are exactly those ``tests/reference_metrics.robot_cycles_reference`` finds robot by robot).
 
     Each period is one vectorised pass over all rows. Runs of ``p_{s+P} = p_s`` that cannot hold a window
     (too short for ``min_repeats``, or the robot never moves in them) are dropped before the per-run loop,
@@ -258,9 +247,15 @@ def livelocks(
     steps: pd.DataFrame, max_period: int = DEFAULT_MAX_PERIOD, min_repeats: int = DEFAULT_MIN_REPEATS
 ) -> pd.DataFrame:
     """Livelock episodes: robots whose positions cycle with period >= 2 during overlapping windows."""
+    return livelocks_in(sorted_steps(steps), max_period, min_repeats)
+
+
+def livelocks_in(
+    s: pd.DataFrame, max_period: int = DEFAULT_MAX_PERIOD, min_repeats: int = DEFAULT_MIN_REPEATS
+) -> pd.DataFrame:
+    """``livelocks`` of sorted steps (``RunTables.sorted_steps`` or any view of it)."""
     if min_repeats < 1 or max_period < 2:
         raise ValueError("livelock detection needs min_repeats >= 1 and max_period >= 2")
-    s = sorted_steps(steps)
     rows: list[dict[str, object]] = []
     if s.empty:
         return episodes_frame(rows)
@@ -296,9 +291,13 @@ def livelocks(
 
 def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.DataFrame:
     """The paper's deadlock: a robot on the same vertex at >= min_visits separate (non-consecutive) times."""
+    return revisits_in(sorted_steps(steps), min_visits)
+
+
+def revisits_in(s: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.DataFrame:
+    """``revisits`` of sorted steps (``RunTables.sorted_steps`` or any view of it)."""
     if min_visits < 2:
         raise ValueError(f"min_visits must be at least 2, got {min_visits}")
-    s = sorted_steps(steps)
     if s.empty:
         return episodes_frame([])
     first = group_starts(s)
@@ -335,9 +334,8 @@ def revisits(steps: pd.DataFrame, min_visits: int = DEFAULT_MIN_VISITS) -> pd.Da
     return episodes_frame(rows)
 
 
-def _unreached(steps: pd.DataFrame, robots: pd.DataFrame) -> list[tuple[str, int]]:
-    """(run, robot index) of the robots not on their goals at the end of their runs."""
-    s = steps_with_goals(steps, robots)
+def _unreached(s: pd.DataFrame) -> list[tuple[str, int]]:
+    """(run, robot index) of the robots not on their goals at the end of their runs (steps with goals)."""
     if s.empty:
         return []
     lasts = np.r_[np.flatnonzero(group_starts(s))[1:] - 1, len(s) - 1]
@@ -369,22 +367,38 @@ def detect(
     runs: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """All three detectors, one table sorted by run, step, kind."""
+    return detect_in(
+        steps_with_goals(steps, robots), k=k, distance=distance, max_period=max_period,
+        min_repeats=min_repeats, min_visits=min_visits, maps=maps, runs=runs,
+    )  # fmt: skip
+
+
+def detect_in(
+    s: pd.DataFrame,
+    *,
+    k: int = DEFAULT_K,
+    distance: Distance = "octile",
+    max_period: int = DEFAULT_MAX_PERIOD,
+    min_repeats: int = DEFAULT_MIN_REPEATS,
+    min_visits: int = DEFAULT_MIN_VISITS,
+    maps: Mapping[str, npt.NDArray[np.uint8]] | None = None,
+    runs: pd.DataFrame | None = None,
+) -> pd.DataFrame:
+    """``detect`` of the steps with goals (``RunTables.steps_with_goals``)."""
     parts = [
-        stalls(steps, robots, k=k, distance=distance, maps=maps, runs=runs),
-        livelocks(steps, max_period=max_period, min_repeats=min_repeats),
-        revisits(steps, min_visits=min_visits),
+        stalls_in(s, k=k, distance=distance, maps=maps, runs=runs),
+        livelocks_in(s, max_period=max_period, min_repeats=min_repeats),
+        revisits_in(s, min_visits=min_visits),
     ]
     parts = [p for p in parts if not p.empty]
     # a robot that never arrived but is in no episode (its run ended before any detector could see it
     # stuck, e.g. the planner gave up): its last moves without progress, however few, are its stall
     covered = {(str(r), int(x)) for p in parts for r, xs in zip(p[n.RUN], p[n.ROBOTS_INVOLVED], strict=True)
                for x in xs}  # fmt: skip
-    unreached = set(_unreached(steps, robots))
+    unreached = set(_unreached(s))
     missing = sorted(unreached - covered)
     if missing:  # k beyond any run's length: only the final episodes of the missing robots
-        parts.append(
-            stalls(steps, robots, k=2**62, distance=distance, maps=maps, runs=runs, final_for=missing)
-        )
+        parts.append(stalls_in(s, k=2**62, distance=distance, maps=maps, runs=runs, final_for=missing))
         parts = [p for p in parts if not p.empty]
     if not parts:
         return episodes_frame([])

@@ -18,8 +18,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from typing import Any, cast
 
@@ -27,121 +26,20 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 from mrd.analysis import names as n
+from mrd.analysis import views
 
 from mrd.events import CONFLICT_KINDS
 from mrd.grid import Cell
 from mrd.moves import SQRT2, MoveModel
-from mrd.validate import COLLISION_KINDS, VIOLATION_KINDS, validate
+from mrd.validate import validate
 
 MapTable = Mapping[str, npt.NDArray[np.uint8]]
 
 
-# ---- preparation ---------------------------------------------------------------------------------------
-def _require(df: pd.DataFrame, cols: list[str], what: str) -> None:
-    missing = [c for c in cols if c not in df.columns]
-    if missing:
-        raise ValueError(f"{what} table lacks column(s) {', '.join(missing)}")
-
-
-_PRESORTED: dict[int, list[pd.DataFrame | None]] = {}
-_WITH_GOALS: dict[tuple[int, int], tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]] = {}
-
-
-@contextmanager
-def presorted(steps: pd.DataFrame) -> Iterator[None]:
-    """Inside the block, ``sorted_steps`` of this very table (and ``steps_with_goals`` of it) is computed
-    once and shared (``analyze`` runs five metrics on one table; none of them changes it or its copies)."""
-    key = id(steps)
-    if key in _PRESORTED:  # nested
-        yield
-        return
-    _PRESORTED[key] = [steps, None]
-    try:
-        yield
-    finally:
-        _PRESORTED.pop(key, None)
-        for k in [k for k in _WITH_GOALS if k[0] == key]:
-            del _WITH_GOALS[k]
-
-
-def steps_with_goals(steps: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:
-    """``sorted_steps`` with each row's goal_x, goal_y; shared inside ``presorted`` like the sort."""
-    shared = _PRESORTED.get(id(steps))
-    if shared is None or shared[0] is not steps:
-        return _with_goals(sorted_steps(steps), robots)
-    key = (id(steps), id(robots))
-    hit = _WITH_GOALS.get(key)
-    if hit is not None and hit[0] is steps and hit[1] is robots:
-        return hit[2]
-    out = _with_goals(sorted_steps(steps), robots)
-    _WITH_GOALS[key] = (steps, robots, out)
-    return out
-
-
-def sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
-    """Steps sorted by (run, robot, step), checked to run 0..T without gaps for every robot.
-
-    The checks matter because every metric below relies on row t+1 following row t of the same robot.
-    """
-    shared = _PRESORTED.get(id(steps))
-    if shared is not None and shared[0] is steps:
-        if shared[1] is None:
-            shared[1] = _sorted_steps(steps)
-        return shared[1]
-    return _sorted_steps(steps)
-
-
-def _sorted_steps(steps: pd.DataFrame) -> pd.DataFrame:
-    _require(steps, [n.RUN, n.ROBOT, n.STEP, n.X, n.Y], "steps")
-    s = steps.sort_values([n.RUN, n.ROBOT, n.STEP], kind="stable").reset_index(drop=True)
-    if s.empty:
-        return s
-    first = group_starts(s)
-    step = s[n.STEP].to_numpy(np.int64)
-    expected = np.arange(len(s)) - np.repeat(
-        np.flatnonzero(first), np.diff(np.r_[np.flatnonzero(first), len(s)])
-    )
-    if not np.array_equal(step, expected):
-        bad = int(np.flatnonzero(step != expected)[0])
-        raise ValueError(
-            f"steps of run {s[n.RUN].iat[bad]!r} robot {s[n.ROBOT].iat[bad]} do not run 0..T without gaps "
-            f"(found step {step[bad]} where {expected[bad]} was expected)"
-        )
-    return s
-
-
-def group_starts(s: pd.DataFrame) -> npt.NDArray[np.bool_]:
-    """True at the first row of every (run, robot) group of a sorted steps table."""
-    run = s[n.RUN].to_numpy()
-    robot = s[n.ROBOT].to_numpy()
-    first = np.ones(len(s), dtype=bool)
-    first[1:] = (run[1:] != run[:-1]) | (robot[1:] != robot[:-1])
-    return first
-
-
-def _with_goals(s: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:
-    """A sorted steps table with each row's goal_x, goal_y from the robots table: the left merge on
-    (run, robot), done as one lookup per robot (the rows of a robot are contiguous) instead of per row."""
-    _require(robots, [n.RUN, n.ROBOT, n.GOAL_X, n.GOAL_Y], "robots")
-    goals = robots[[n.RUN, n.ROBOT, n.GOAL_X, n.GOAL_Y]]
-    if s.empty or goals.duplicated([n.RUN, n.ROBOT]).any():  # the merge raises the MergeError for these
-        out = s.merge(goals, on=[n.RUN, n.ROBOT], how="left", validate="many_to_one", sort=False)
-    else:
-        first = group_starts(s)
-        starts = np.flatnonzero(first)
-        keys = pd.MultiIndex.from_arrays([goals[n.RUN], goals[n.ROBOT]])
-        wanted = pd.MultiIndex.from_arrays([s[n.RUN].to_numpy()[starts], s[n.ROBOT].to_numpy()[starts]])
-        found = keys.get_indexer(wanted)
-        if (found < 0).any():
-            i = int(starts[np.flatnonzero(found < 0)[0]])
-            run, robot = s[n.RUN].iat[i], s[n.ROBOT].iat[i]
-            raise ValueError(f"no goal for run {run!r} robot {robot} in the robots table")
-        rows = np.repeat(found, np.diff(np.r_[starts, len(s)]))
-        out = s.assign(**{c: goals[c].to_numpy()[rows] for c in (n.GOAL_X, n.GOAL_Y)})
-    if out[n.GOAL_X].isna().any():
-        row = out[out[n.GOAL_X].isna()].iloc[0]
-        raise ValueError(f"no goal for run {row[n.RUN]!r} robot {row[n.ROBOT]} in the robots table")
-    return out
+# the views every metric starts from (mrd.analysis.views; a RunTables keeps them)
+sorted_steps = views.sorted_steps
+group_starts = views.group_starts
+steps_with_goals = views.steps_with_goals
 
 
 _VARIANT_SUFFIXES = frozenset({"n", "ne", "e", "se", "s", "sw", "w", "nw"})
@@ -267,6 +165,13 @@ def _clean(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
 
 
 # ---- per robot -----------------------------------------------------------------------------------------
+ROBOT_COLUMNS = [
+    n.RUN, n.ROBOT, n.REACHED, n.ARRIVAL_STEP, n.MOVES, n.WAITS, n.LENGTH, n.STRAIGHT_LINE, n.DEVIATION,
+    n.SOLO_LENGTH, n.DEVIATION_VS_SOLO, n.REPLANS, n.EXPANSIONS, n.REPLAN_US, n.CONFLICTS, *n.CONFLICT_COLS,
+]  # fmt: skip
+"""The robot table's columns (``robot_id`` after ``robot`` when the robots table has ids)."""
+
+
 def robot_metrics(
     steps: pd.DataFrame,
     robots: pd.DataFrame,
@@ -277,27 +182,43 @@ def robot_metrics(
     conflicts: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """One row per (run, robot): reached, arrival_step, moves, waits, length, deviation, ... (see names)."""
-    s = steps_with_goals(steps, robots)
-    cols = [
-        n.RUN,
-        n.ROBOT,
-        n.REACHED,
-        n.ARRIVAL_STEP,
-        n.MOVES,
-        n.WAITS,
-        n.LENGTH,
-        n.STRAIGHT_LINE,
-        n.DEVIATION,
-        n.SOLO_LENGTH,
-        n.DEVIATION_VS_SOLO,
-        n.REPLANS,
-        n.EXPANSIONS,
-        n.REPLAN_US,
-        n.CONFLICTS,
-        *n.CONFLICT_COLS,
-    ]
+    return robot_table(
+        steps_with_goals(steps, robots), robots, runs=runs, maps=maps, planner=planner, conflicts=conflicts
+    )
+
+
+def robot_table(
+    s: pd.DataFrame,
+    robots: pd.DataFrame,
+    *,
+    runs: pd.DataFrame | None = None,
+    maps: MapTable | None = None,
+    planner: pd.DataFrame | None = None,
+    conflicts: pd.DataFrame | None = None,
+) -> pd.DataFrame:
+    """``robot_metrics`` from the steps with goals (``RunTables.steps_with_goals``)."""
+    cols = list(ROBOT_COLUMNS)
     if s.empty:
         return pd.DataFrame(columns=cols)
+    out, starts, goals = _motion(s)
+    out[n.SOLO_LENGTH] = _solo_lengths(out[n.RUN].to_numpy().tolist(), starts, goals, runs, maps)
+    reached, length = out[n.REACHED].to_numpy(), out[n.LENGTH].to_numpy()
+    out[n.DEVIATION_VS_SOLO] = _clean(np.where(reached, length - out[n.SOLO_LENGTH].to_numpy(), np.nan))
+    out = _add_planner(out, planner)
+    out = _add_robot_conflicts(out, conflicts)
+    if n.ROBOT_ID in robots.columns:
+        out = out.merge(robots[[n.RUN, n.ROBOT, n.ROBOT_ID]], on=[n.RUN, n.ROBOT], how="left")
+        cols.insert(2, n.ROBOT_ID)
+    return out[cols]
+
+
+Cells = tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]
+"""x and y of one cell per robot."""
+
+
+def _motion(s: pd.DataFrame) -> tuple[pd.DataFrame, Cells, Cells]:
+    """What the positions alone say, one row per robot (run, robot, reached ... deviation), and each
+    robot's start and goal."""
     first = group_starts(s)
     gid = np.cumsum(first) - 1
     n_groups = int(gid[-1]) + 1
@@ -344,32 +265,32 @@ def robot_metrics(
     )
     out.loc[~reached, n.ARRIVAL_STEP] = pd.NA
     out[n.DEVIATION] = _clean(np.where(reached, length - straight, np.nan))
+    return out, (sx, sy), (gx[firsts], gy[firsts])
 
-    solo = np.full(n_groups, np.nan)
-    if maps is not None:
-        per_run = settings_map(runs)
-        blocked: dict[str, tuple[bytes, int, int] | None] = {}  # one map conversion per run, not per robot
-        for i, run_key in enumerate(out[n.RUN].to_numpy().tolist()):
-            run = str(run_key)
-            if run not in blocked:
-                blocked[run] = _blocked(maps[run]) if run in maps else None
-            key = blocked[run]
-            if key is None:
-                continue
-            cc, conn = field_settings(per_run.get(run))
-            field = _distance_field_cached(*key, (int(gx[firsts[i]]), int(gy[firsts[i]])), cc, conn)
-            h, w = field.shape
-            if 0 <= sx[i] < w and 0 <= sy[i] < h:
-                solo[i] = field[sy[i], sx[i]]
-    out[n.SOLO_LENGTH] = solo
-    out[n.DEVIATION_VS_SOLO] = _clean(np.where(reached, length - solo, np.nan))
 
-    out = _add_planner(out, planner)
-    out = _add_robot_conflicts(out, conflicts)
-    if n.ROBOT_ID in robots.columns:
-        out = out.merge(robots[[n.RUN, n.ROBOT, n.ROBOT_ID]], on=[n.RUN, n.ROBOT], how="left")
-        cols.insert(2, n.ROBOT_ID)
-    return out[cols]
+def _solo_lengths(
+    run_of: list[Any], starts: Cells, goals: Cells, runs: pd.DataFrame | None, maps: MapTable | None
+) -> npt.NDArray[np.float64]:
+    """Each robot's single-robot optimum on the true map (NaN without the map)."""
+    (sx, sy), (gx, gy) = starts, goals
+    solo = np.full(len(run_of), np.nan)
+    if maps is None:
+        return solo
+    per_run = settings_map(runs)
+    blocked: dict[str, tuple[bytes, int, int] | None] = {}  # one map conversion per run, not per robot
+    for i, run_key in enumerate(run_of):
+        run = str(run_key)
+        if run not in blocked:
+            blocked[run] = _blocked(maps[run]) if run in maps else None
+        key = blocked[run]
+        if key is None:
+            continue
+        cc, conn = field_settings(per_run.get(run))
+        field = _distance_field_cached(*key, (int(gx[i]), int(gy[i])), cc, conn)
+        h, w = field.shape
+        if 0 <= sx[i] < w and 0 <= sy[i] < h:
+            solo[i] = field[sy[i], sx[i]]
+    return solo
 
 
 def _add_planner(out: pd.DataFrame, planner: pd.DataFrame | None) -> pd.DataFrame:
@@ -480,7 +401,10 @@ def run_model(settings: Settings | None) -> MoveModel | None:
 
 def trajectories(steps: pd.DataFrame) -> dict[str, list[npt.NDArray[np.int64]]]:
     """run -> per robot (robot index order) an ``(T + 1, 2)`` array of cells ``[x, y]``."""
-    s = sorted_steps(steps)
+    return _trajectories(sorted_steps(steps))
+
+
+def _trajectories(s: pd.DataFrame) -> dict[str, list[npt.NDArray[np.int64]]]:
     out: dict[str, list[npt.NDArray[np.int64]]] = {}
     if s.empty:
         return out
@@ -499,9 +423,14 @@ def violations(steps: pd.DataFrame, maps: MapTable, runs: pd.DataFrame | None = 
     Robots are robot indices; ``step`` follows the validator (move kinds at the step the move completes).
     Obstacles are the true map's known and hidden obstacles.
     """
+    return violations_in(sorted_steps(steps), maps, runs)
+
+
+def violations_in(s: pd.DataFrame, maps: MapTable, runs: pd.DataFrame | None = None) -> pd.DataFrame:
+    """``violations`` of sorted steps (``RunTables.sorted_steps`` or any view of it)."""
     rows: list[tuple[str, str, int, tuple[int, ...], tuple[tuple[int, int], ...]]] = []
     per_run = settings_map(runs)
-    for run, trajs in trajectories(steps).items():
+    for run, trajs in _trajectories(s).items():
         if run not in maps:
             raise ValueError(f"no map for run {run!r}: collisions need the obstacle map")
         # (T + 1, 2) int arrays are valid trajectories for the validator (it stacks them with numpy)
@@ -510,175 +439,3 @@ def violations(steps: pd.DataFrame, maps: MapTable, runs: pd.DataFrame | None = 
         )
         rows.extend((run, v.kind, v.step, v.robots, v.cells) for v in report.violations)
     return pd.DataFrame(rows, columns=[n.RUN, n.KIND, n.STEP, n.ROBOTS_INVOLVED, n.CELLS])
-
-
-# ---- per run -------------------------------------------------------------------------------------------
-def run_metrics(
-    robot_table: pd.DataFrame,
-    steps: pd.DataFrame,
-    *,
-    runs: pd.DataFrame | None = None,
-    maps: MapTable | None = None,
-    conflicts: pd.DataFrame | None = None,
-    escapes: pd.DataFrame | None = None,
-    deadlocks: pd.DataFrame | None = None,
-    viol: pd.DataFrame | None = None,
-) -> pd.DataFrame:
-    """One row per run: success, makespan, sum_of_costs, sum_of_lengths, collisions, conflicts, deadlocks.
-
-    Collision columns need ``maps`` (or precomputed ``viol`` from ``violations``); without either they are
-    left out rather than reported as a misleading zero.
-
-    Per-run sums and counts are taken with numpy over run codes (``mrd batch`` calls this once per run,
-    where pandas' group-bys and merges cost 10x the arithmetic); ``tests/reference_metrics.py`` keeps
-    the plain group-by version, and a test checks the two give the same table.
-    """
-    r = robot_table
-    keys = list(pd.unique(r[n.RUN]))
-    index = pd.Index(keys)
-    k = len(keys)
-
-    def codes(values: pd.Series) -> npt.NDArray[np.intp]:
-        return np.asarray(index.get_indexer(values), dtype=np.intp)
-
-    def count(values: pd.Series) -> npt.NDArray[np.int64]:
-        c = codes(values)
-        return np.bincount(c[c >= 0], minlength=k).astype(np.int64)
-
-    g = codes(r[n.RUN])
-    reached = r[n.REACHED].to_numpy(dtype=bool)
-    arrival = r[n.ARRIVAL_STEP].to_numpy(dtype=np.float64, na_value=np.nan)
-    known = ~np.isnan(arrival)
-    reached_all = np.ones(k, dtype=bool)
-    np.logical_and.at(reached_all, g, reached)
-    last_arrival = np.full(k, -1, dtype=np.int64)
-    np.maximum.at(last_arrival, g[known], arrival[known].astype(np.int64))
-    soc = np.zeros(k, dtype=np.int64)
-    np.add.at(soc, g[known], arrival[known].astype(np.int64))
-    # pandas' group-by sum (its own compensated summation), so that the sums stay bit for bit as before
-    lengths = r.groupby(n.RUN, sort=False)[n.LENGTH].sum().reindex(keys).to_numpy(dtype=np.float64)
-    last_step = np.full(k, -1, dtype=np.int64)
-    sc = codes(steps[n.RUN])
-    np.maximum.at(last_step, sc[sc >= 0], steps[n.STEP].to_numpy(dtype=np.int64)[sc >= 0])
-
-    def maybe(values: npt.NDArray[np.int64], present: npt.NDArray[np.bool_]) -> pd.api.extensions.ExtensionArray:  # noqa: E501
-        arr = pd.array(np.where(present, values, 0), dtype="Int64")
-        arr[~present] = pd.NA
-        return arr
-
-    cols: dict[str, Any] = {
-        n.RUN: keys,
-        n.ROBOTS: np.bincount(g, minlength=k).astype(np.int64),
-        n.SUCCESS: None,  # filled below from arrivals and the validator
-        n.REACHED_ALL: reached_all,
-        n.SUM_OF_LENGTHS: lengths,
-        n.STEPS_TAKEN: maybe(last_step, last_step >= 0),
-        n.MAKESPAN: maybe(last_arrival, reached_all & (last_arrival >= 0)),
-        n.SUM_OF_COSTS: maybe(soc, reached_all & (last_arrival >= 0)),
-    }
-
-    if viol is None and maps is not None:
-        viol = violations(steps, maps, runs)
-    if viol is not None:
-        vc = codes(viol[n.RUN])
-        kinds = viol[n.KIND].to_numpy()
-        for vkind in VIOLATION_KINDS:
-            hit = (kinds == vkind) & (vc >= 0)
-            cols[n.collision_col(vkind)] = np.bincount(vc[hit], minlength=k).astype(np.int64)
-        cols[n.COLLISIONS] = sum(cols[n.collision_col(c)] for c in COLLISION_KINDS)
-        clean = sum(cols[c] for c in n.COLLISION_COLS) == 0
-        cols[n.SUCCESS] = reached_all & clean
-    else:  # without the map there is no validator verdict: success is unknown, not assumed
-        cols[n.SUCCESS] = pd.array([pd.NA] * k, dtype="boolean")
-
-    conflict_kinds: list[str] = list(CONFLICT_KINDS)
-    zeros = np.zeros(k, dtype=np.int64)
-    if conflicts is not None and not conflicts.empty:
-        present = {str(t) for t in pd.unique(conflicts[n.TYPE])}
-        conflict_kinds += sorted(t for t in present if t not in CONFLICT_KINDS)  # the total counts all
-        cc = codes(conflicts[n.RUN])
-        types = conflicts[n.TYPE].astype(str).to_numpy()
-        for kind in conflict_kinds:
-            hit = (types == kind) & (cc >= 0)
-            cols[n.conflict_col(kind)] = np.bincount(cc[hit], minlength=k).astype(np.int64)
-    else:
-        for kind in conflict_kinds:
-            cols[n.conflict_col(kind)] = zeros
-    cols[n.CONFLICTS] = sum((cols[n.conflict_col(t)] for t in conflict_kinds), zeros)
-
-    started = zeros
-    if escapes is not None and not escapes.empty:
-        started = count(escapes[n.RUN][escapes[n.ACTION] == n.ESCAPE_START])
-    cols[n.ESCAPES] = started
-
-    if deadlocks is not None:
-        unresolved = ~deadlocks[n.RESOLVED].astype(bool) if not deadlocks.empty else deadlocks[n.RUN].isna()
-        cols[n.UNRESOLVED] = count(deadlocks[n.RUN][unresolved])
-        for kind, col in ((n.STALL, n.STALLS), (n.LIVELOCK, n.LIVELOCKS), (n.REVISIT, n.REVISITS)):
-            cols[col] = count(deadlocks[n.RUN][deadlocks[n.KIND] == kind])
-    if runs is None:
-        return pd.DataFrame(cols)
-    info = [c for c in (n.SCENARIO, n.PLANNER, n.SEED, n.FILE) if c in runs.columns]
-    rows = pd.Index(runs[n.RUN]).get_indexer(keys) if runs[n.RUN].is_unique else None
-    if rows is None or (rows < 0).any():  # duplicate or missing runs: the merge says what they mean
-        out = runs[[n.RUN, *info]].merge(pd.DataFrame(cols), on=n.RUN, how="right")
-    else:
-        front = {n.RUN: cols.pop(n.RUN)}
-        for c in info:
-            front[c] = runs[c].iloc[rows].reset_index(drop=True)
-        out = pd.DataFrame({**front, **cols})
-    if n.SCENARIO in out.columns:
-        out.insert(out.columns.get_loc(n.SCENARIO) + 1, n.FAMILY, out[n.SCENARIO].map(family))
-    return out
-
-
-# ---- across runs ---------------------------------------------------------------------------------------
-def _group_keys(table: pd.DataFrame, runs: pd.DataFrame | None) -> pd.DataFrame:
-    """Attach planner and family to a table keyed by run (from ``runs`` unless already there)."""
-    t = table
-    if n.PLANNER not in t.columns or n.FAMILY not in t.columns:
-        if runs is None:
-            raise ValueError("grouping by planner and family needs the runs table")
-        info = runs[[n.RUN, n.PLANNER, n.SCENARIO]].copy()
-        info[n.FAMILY] = info[n.SCENARIO].map(family)
-        t = t.drop(columns=[c for c in (n.PLANNER, n.FAMILY, n.SCENARIO) if c in t.columns])
-        t = t.merge(info, on=n.RUN, how="left")
-    return t
-
-
-def conflict_counts(conflicts: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
-    """Conflict events by type per planner and scenario family (plus the number of runs in each group)."""
-    r = _group_keys(runs[[n.RUN]], runs)
-    n_runs = r.groupby([n.PLANNER, n.FAMILY]).size().rename(n.RUNS).reset_index()
-    if conflicts.empty:
-        wide = n_runs.copy()
-    else:
-        c = _group_keys(conflicts[[n.RUN, n.TYPE]], runs)
-        counts = c.groupby([n.PLANNER, n.FAMILY, n.TYPE]).size().rename("count").reset_index()
-        wide = n_runs.merge(
-            _conflict_wide(counts, [n.PLANNER, n.FAMILY]), on=[n.PLANNER, n.FAMILY], how="left"
-        )
-    for col in [*n.CONFLICT_COLS, n.CONFLICTS]:
-        wide[col] = wide[col].fillna(0).astype(np.int64) if col in wide.columns else 0
-    return wide.sort_values([n.PLANNER, n.FAMILY]).reset_index(drop=True)
-
-
-def success_vs_robots(run_table: pd.DataFrame, runs: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Success rate per planner and number of robots: runs, successes, success_rate."""
-    t = run_table if n.PLANNER in run_table.columns else _group_keys(run_table, runs)
-    g = t.groupby([n.PLANNER, n.ROBOTS])[n.SUCCESS]
-    out = pd.DataFrame({n.RUNS: g.size(), n.SUCCESSES: g.sum().astype(np.int64)})
-    out[n.SUCCESS_RATE] = out[n.SUCCESSES] / out[n.RUNS]
-    return out.reset_index().sort_values([n.PLANNER, n.ROBOTS]).reset_index(drop=True)
-
-
-def deviation_distribution(robot_table: pd.DataFrame, runs: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Distribution of deviation and deviation_vs_solo per planner and family (robots that reached)."""
-    t = _group_keys(robot_table, runs)
-    t = t[t[n.REACHED].astype(bool)]
-    rows = []
-    for metric in (n.DEVIATION, n.DEVIATION_VS_SOLO):
-        d = t.groupby([n.PLANNER, n.FAMILY])[metric].describe()
-        d.insert(0, "metric", metric)
-        rows.append(d.reset_index())
-    return pd.concat(rows, ignore_index=True)

@@ -83,6 +83,34 @@ def trajectory_figure(
 
     fig = _figure(size, dpi)
     ax = fig.add_axes((0.08, 0.16, 0.86, 0.76))
+    side = max(1.0, max(w, h) / 45.0)  # marks at least ~1/45 of the map wide: visible on large maps
+    cells = _draw_map(ax, grid, trajs, seen, side)
+    _draw_ends(ax, trajs, goals, side)
+    _draw_paths(ax, trajs, ids, w, h)
+
+    if max(w, h) <= 64:
+        ax.set_xticks(np.arange(0, w + 1), minor=True)
+        ax.set_yticks(np.arange(0, h + 1), minor=True)
+        ax.grid(which="minor", color="0.85", lw=0.4)
+        ax.tick_params(which="minor", length=0)
+    ax.set_xlim(0, w)
+    ax.set_ylim(h, 0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (column)")
+    ax.set_ylabel("y (row)")
+    if title:
+        ax.set_title(title, fontsize=10)
+    _trajectory_legend(ax, grid, *cells)
+    return fig
+
+
+def _draw_map(
+    ax: Any, grid: npt.NDArray[np.uint8], trajs: list[npt.NDArray[np.int64]], seen: npt.NDArray[np.bool_],
+    side: float,
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """The map (obstacles, hidden obstacles by whether they were sensed) and the overlap squares; returns
+    the overlap, hidden-found and hidden-unseen masks."""
+    h, w = grid.shape
     rgb = np.ones((h, w, 3))
     rgb[grid == 1] = 0.0
     hidden_found = (grid == 2) & seen
@@ -100,7 +128,6 @@ def trajectory_figure(
     overlap = (visits >= 2) & (grid == 0)
     rgb[overlap] = OVERLAP
     ax.imshow(rgb, extent=(0, w, h, 0), interpolation="nearest", zorder=0)
-    side = max(1.0, max(w, h) / 45.0)  # marks at least ~1/45 of the map wide: visible on large maps
     if side > 1.0:
         ys, xs = np.nonzero(overlap)
         for x, y in list(zip(xs.tolist(), ys.tolist(), strict=True))[:5000]:
@@ -115,7 +142,14 @@ def trajectory_figure(
                 ax.add_patch(
                     Rectangle((x, y), 1, 1, fill=False, hatch=hatch, edgecolor="0.3", lw=0, zorder=1)
                 )
-    # a cell that is one robot's start and another's goal is split diagonally (start lower left)
+    return overlap, hidden_found, hidden_unseen
+
+
+def _draw_ends(
+    ax: Any, trajs: list[npt.NDArray[np.int64]], goals: Sequence[tuple[int, int]], side: float
+) -> None:
+    """Starts and goals; a cell that is one robot's start and another's goal is split diagonally (start
+    lower left)."""
     starts = {(int(t[0, 0]), int(t[0, 1])) for t in trajs}
     ends = {(int(g[0]), int(g[1])) for g in goals}
     for cell in starts | ends:
@@ -127,6 +161,9 @@ def trajectory_figure(
             colour = START if cell in starts else GOAL
             ax.add_patch(Rectangle((x0, y0), side, side, color=colour, alpha=0.9, zorder=2))
 
+
+def _draw_paths(ax: Any, trajs: list[npt.NDArray[np.int64]], ids: list[str], w: int, h: int) -> None:
+    """Each robot's path in its colour, its start dot and (for at most 20 robots) its id."""
     lw = max(1.0, min(3.0, 300.0 / max(w, h)))
     for i, t in enumerate(trajs):
         c = palette.robot_hex(i)
@@ -145,18 +182,14 @@ def trajectory_figure(
                 zorder=5,
             )
 
-    if max(w, h) <= 64:
-        ax.set_xticks(np.arange(0, w + 1), minor=True)
-        ax.set_yticks(np.arange(0, h + 1), minor=True)
-        ax.grid(which="minor", color="0.85", lw=0.4)
-        ax.tick_params(which="minor", length=0)
-    ax.set_xlim(0, w)
-    ax.set_ylim(h, 0)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (column)")
-    ax.set_ylabel("y (row)")
-    if title:
-        ax.set_title(title, fontsize=10)
+
+def _trajectory_legend(
+    ax: Any,
+    grid: npt.NDArray[np.uint8],
+    overlap: npt.NDArray[np.bool_],
+    hidden_found: npt.NDArray[np.bool_],
+    hidden_unseen: npt.NDArray[np.bool_],
+) -> None:
     extra = [Patch(facecolor=START, label="start"), Patch(facecolor=GOAL, label="goal")]
     if overlap.any():
         extra.append(Patch(facecolor=OVERLAP, label="overlap"))
@@ -176,7 +209,6 @@ def trajectory_figure(
         fontsize=7,
         frameon=False,
     )
-    return fig
 
 
 def metric_figure(
@@ -199,61 +231,9 @@ def metric_figure(
     ax = fig.add_axes((0.1, 0.12, 0.85, 0.78))
     planners = sorted(run_table[n.PLANNER].astype(str).unique())
     if metric in RUN_METRICS:
-        t = run_table.copy()
-        value = n.SUCCESS if metric == n.SUCCESS_RATE else metric
-        if value not in t.columns:
-            raise ValueError(f"the runs have no {metric!r} column")
-        t[value] = pd.to_numeric(t[value].astype("Float64"), errors="coerce")
-        for j, planner in enumerate(planners):
-            grouped = t[t[n.PLANNER] == planner].groupby(n.ROBOTS)[value]
-            g = grouped.mean().sort_index()
-            counts = grouped.count().reindex(g.index)
-            xs, colour = g.index.to_numpy(), palette.robot_hex(j)
-            ax.plot(xs, g.to_numpy(dtype=float), "o-", color=colour, label=planner)
-            if metric == n.SUCCESS_RATE:  # Wilson 95% interval of each rate
-                sums = grouped.sum().reindex(g.index)
-                band = [m.wilson(int(k), int(c)) for k, c in zip(sums, counts, strict=True)]
-            else:  # interquartile range of the runs
-                band = list(
-                    zip(
-                        grouped.quantile(0.25).reindex(g.index),
-                        grouped.quantile(0.75).reindex(g.index),
-                        strict=True,
-                    )
-                )
-            lo, hi = (np.asarray(b, dtype=float) for b in zip(*band, strict=True))
-            ax.fill_between(xs, lo, hi, color=colour, alpha=0.15, linewidth=0)
-            for x, y, c in zip(xs, g.to_numpy(dtype=float), counts, strict=True):
-                ax.annotate(
-                    f"n={int(c)}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour
-                )
-        if metric == n.SUCCESS_RATE:
-            ax.set_ylim(-0.03, 1.05)
-        ax.set_ylabel(metric if metric == n.SUCCESS_RATE else f"mean {metric}")
+        _run_metric_series(ax, run_table, metric, planners)
     else:
-        if robot_table is None or metric not in robot_table.columns:
-            raise ValueError(f"{metric!r} needs the per-robot table")
-        r = robot_table.merge(run_table[[n.RUN, n.PLANNER, n.ROBOTS]], on=n.RUN, how="left")
-        groups = sorted(r.groupby([n.PLANNER, n.ROBOTS]).groups)
-        data = [
-            pd.to_numeric(r.loc[(r[n.PLANNER] == p) & (r[n.ROBOTS] == k), metric], errors="coerce")
-            .dropna()
-            .to_numpy(dtype=float)
-            for p, k in groups
-        ]
-        positions = np.arange(1, len(groups) + 1)
-        bp = ax.boxplot(data, positions=positions, widths=0.6, patch_artist=True)
-        for patch, (p, _) in zip(bp["boxes"], groups, strict=True):
-            patch.set_facecolor(palette.robot_hex(planners.index(str(p))))
-            patch.set_alpha(0.6)
-        ax.set_xticks(positions, [f"{p}\n{k}" for p, k in groups], fontsize=8)
-        ax.set_ylabel(metric)
-        ax.legend(
-            handles=[
-                Patch(facecolor=palette.robot_hex(j), alpha=0.6, label=p) for j, p in enumerate(planners)
-            ],
-            fontsize=8,
-        )
+        _robot_metric_boxes(ax, run_table, robot_table, metric, planners)
     if metric in RUN_METRICS:
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel("robots")
@@ -269,3 +249,65 @@ def metric_figure(
     if metric in RUN_METRICS:
         ax.legend(fontsize=8)
     return fig
+
+
+def _run_metric_series(ax: Any, run_table: pd.DataFrame, metric: str, planners: list[str]) -> None:
+    """A run metric's mean per (planner, robots), with its band (Wilson 95% for rates, else the IQR)."""
+    t = run_table.copy()
+    value = n.SUCCESS if metric == n.SUCCESS_RATE else metric
+    if value not in t.columns:
+        raise ValueError(f"the runs have no {metric!r} column")
+    t[value] = pd.to_numeric(t[value].astype("Float64"), errors="coerce")
+    for j, planner in enumerate(planners):
+        grouped = t[t[n.PLANNER] == planner].groupby(n.ROBOTS)[value]
+        g = grouped.mean().sort_index()
+        counts = grouped.count().reindex(g.index)
+        xs, colour = g.index.to_numpy(), palette.robot_hex(j)
+        ax.plot(xs, g.to_numpy(dtype=float), "o-", color=colour, label=planner)
+        if metric == n.SUCCESS_RATE:  # Wilson 95% interval of each rate
+            sums = grouped.sum().reindex(g.index)
+            band = [m.wilson(int(k), int(c)) for k, c in zip(sums, counts, strict=True)]
+        else:  # interquartile range of the runs
+            band = list(
+                zip(
+                    grouped.quantile(0.25).reindex(g.index),
+                    grouped.quantile(0.75).reindex(g.index),
+                    strict=True,
+                )
+            )
+        lo, hi = (np.asarray(b, dtype=float) for b in zip(*band, strict=True))
+        ax.fill_between(xs, lo, hi, color=colour, alpha=0.15, linewidth=0)
+        for x, y, c in zip(xs, g.to_numpy(dtype=float), counts, strict=True):
+            ax.annotate(
+                f"n={int(c)}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour
+            )
+    if metric == n.SUCCESS_RATE:
+        ax.set_ylim(-0.03, 1.05)
+    ax.set_ylabel(metric if metric == n.SUCCESS_RATE else f"mean {metric}")
+
+
+def _robot_metric_boxes(
+    ax: Any, run_table: pd.DataFrame, robot_table: pd.DataFrame | None, metric: str, planners: list[str]
+) -> None:
+    """A robot metric as box plots per (planner, robots)."""
+    if robot_table is None or metric not in robot_table.columns:
+        raise ValueError(f"{metric!r} needs the per-robot table")
+    r = robot_table.merge(run_table[[n.RUN, n.PLANNER, n.ROBOTS]], on=n.RUN, how="left")
+    groups = sorted(r.groupby([n.PLANNER, n.ROBOTS]).groups)
+    data = [
+        pd.to_numeric(r.loc[(r[n.PLANNER] == p) & (r[n.ROBOTS] == k), metric], errors="coerce")
+        .dropna()
+        .to_numpy(dtype=float)
+        for p, k in groups
+    ]
+    positions = np.arange(1, len(groups) + 1)
+    bp = ax.boxplot(data, positions=positions, widths=0.6, patch_artist=True)
+    for patch, (p, _) in zip(bp["boxes"], groups, strict=True):
+        patch.set_facecolor(palette.robot_hex(planners.index(str(p))))
+        patch.set_alpha(0.6)
+    ax.set_xticks(positions, [f"{p}\n{k}" for p, k in groups], fontsize=8)
+    ax.set_ylabel(metric)
+    ax.legend(
+        handles=[Patch(facecolor=palette.robot_hex(j), alpha=0.6, label=p) for j, p in enumerate(planners)],
+        fontsize=8,
+    )

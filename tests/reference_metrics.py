@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from mrd.analysis import deadlocks as dl
 from mrd.analysis import metrics as m
@@ -23,7 +24,7 @@ def run_metrics_reference(
     deadlocks: pd.DataFrame | None = None,
     viol: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
-    """``mrd.analysis.metrics.run_metrics`` as plain pandas group-bys and merges: the readable version,
+    """``mrd.analysis.per_run.run_metrics`` as plain pandas group-bys and merges: the readable version,
     kept as the oracle of the numpy one (same table, bit for bit).
 
     Collision columns need ``maps`` (or precomputed ``viol`` from ``violations``); without either they are
@@ -134,3 +135,34 @@ def collision_counts(viol: pd.DataFrame, run_keys: list[str]) -> pd.DataFrame:
     counts[n.COLLISIONS] = counts[[n.collision_col(k) for k in COLLISION_KINDS]].sum(axis=1)
     counts.index.name = n.RUN
     return counts.reset_index()
+
+
+def robot_cycles_reference(
+    xy: npt.NDArray[np.int64], max_period: int, min_repeats: int
+) -> list[tuple[int, int, int]]:
+    """(period, first step, last step) of the windows in which one robot's positions cycle: robot by
+    robot, the oracle of ``mrd.analysis.deadlocks._all_cycles`` (all robots at once).
+
+    Periods are tried from 2 up. Steps inside a window already found (for a shorter period) are set aside:
+    for period p only the s with s .. s + p all outside such windows count, and what is left must qualify
+    by itself. A window for p that merely restates a shorter cycle (a multiple of its period) is thus not
+    reported again, while a cycle that goes on beyond it is, from the first step after it.
+    """
+    found: list[tuple[int, int, int]] = []
+    covered = np.zeros(len(xy), dtype=bool)
+    for p in range(2, max_period + 1):
+        if len(xy) <= p:
+            break
+        eq = np.all(xy[p:] == xy[:-p], axis=1)
+        for a0, b0 in dl._runs_of(eq):
+            # s in a0 .. b0 is usable only when none of s .. s + p is covered yet
+            hits = np.convolve(covered[a0 : b0 + p + 1], np.ones(p + 1, dtype=np.int64), mode="valid")
+            for a, b in dl._runs_of(hits == 0):
+                a, b = a + a0, b + a0
+                if b - a + 1 < (min_repeats - 1) * p + 1:
+                    continue
+                if np.all(xy[a : a + p] == xy[a]):
+                    continue  # constant: waiting, not cycling
+                found.append((p, a, b + p))
+                covered[a : b + p + 1] = True
+    return found

@@ -1,8 +1,10 @@
 """The fast paths of the analysis against the plain versions they replace.
 
-* ``load._decode_bulk`` (many files, one Arrow/numpy pass per kind of column) against ``load._decode_one``
-  (one file, robot by robot), on real recordings and on rewritten ones the bulk path must hand over;
-* ``deadlocks._all_cycles`` (all robots at once) against ``deadlocks._robot_cycles`` (robot by robot);
+* ``decode_bulk.decode_bulk`` (many files, one Arrow/numpy pass per kind of column) against
+  ``decode_one.decode_one`` (one file, robot by robot), on real recordings and on rewritten ones the bulk
+  path must hand over;
+* ``deadlocks._all_cycles`` (all robots at once) against ``reference_metrics.robot_cycles_reference``
+  (robot by robot);
 * ``metrics._distance_field_cached`` against a plain Dijkstra on (x, y);
 * a load split over worker processes against one process.
 """
@@ -21,14 +23,18 @@ import pyarrow.compute as pc
 import pytest
 import rerun as rr
 from mrd.analysis import deadlocks as dl
+from mrd.analysis import decode as dec
 from mrd.analysis import load as ld
 from mrd.analysis import metrics as m
+from mrd.analysis.decode_bulk import decode_bulk
+from mrd.analysis.decode_one import decode_one
 from mrd.analysis.report import analyze_files
 from mrd.recorders.base import record_run
 from mrd.recorders.rerun_recorder import RerunRecorder
 
 from mrd.scenario_files import load_scenario
 from mrd.simulate import run
+from tests.reference_metrics import robot_cycles_reference
 
 SCENES = [("paper/demo", "mrdstar"), ("paper/cst1-ne", "naive"), ("paper/four-robots-cross", "mrdstar")]
 
@@ -62,19 +68,19 @@ def _same_raw(a: ld.RawRun, b: ld.RawRun) -> None:
 
 
 def test_bulk_decoding_equals_the_per_file_decoder(recorded: list[Path]) -> None:
-    files = [ld._gather(p) for p in recorded]
-    bulk = ld._decode_bulk(files)
+    files = [dec.gather(p) for p in recorded]
+    bulk = decode_bulk(files)
     for f, raw in zip(files, bulk, strict=True):
-        _same_raw(raw, ld._decode_one(f))
+        _same_raw(raw, decode_one(f))
 
 
 def test_the_component_filter_keeps_everything_the_tables_hold(
     recorded: list[Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    filtered = [ld._decode_one(ld._gather(p)) for p in recorded]
-    monkeypatch.setattr(ld, "_COMPONENTS", None)  # every component of the analysed entities
+    filtered = [decode_one(dec.gather(p)) for p in recorded]
+    monkeypatch.setattr(dec, "_COMPONENTS", None)  # every component of the analysed entities
     for raw, p in zip(filtered, recorded, strict=True):
-        _same_raw(raw, ld._decode_one(ld._gather(p)))
+        _same_raw(raw, decode_one(dec.gather(p)))
 
 
 # ---- rewritten recordings --------------------------------------------------------------------------------
@@ -86,7 +92,7 @@ def _rewrite(src: Path, dst: Path, entity: str, change: Any) -> None:
         if chunk.entity_path != entity or chunk.is_static:
             out.append(chunk)
             continue
-        new = change(chunk.to_record_batch().drop_columns([ld._ROW_ID]))
+        new = change(chunk.to_record_batch().drop_columns([dec._ROW_ID]))
         for rb in [] if new is None else new if isinstance(new, list) else [new]:
             out.extend(rr.chunk.Chunk.from_record_batch(rb, index="step", entity_path=entity))
     rec_id = rr.chunk.RrdReader(src).recordings()[0].recording_id
@@ -103,10 +109,10 @@ def _shift_from_x(rb: pa.RecordBatch) -> pa.RecordBatch:
 def test_recordings_with_and_without_new_cells_decode_together(recorded: list[Path], tmp_path: Path) -> None:
     older = tmp_path / "older.rrd"  # conflicts as recorded before new_cells existed
     _rewrite(recorded[0], older, "/events/conflicts", lambda rb: rb.drop_columns(["new_cells"]))
-    files = [ld._gather(p) for p in (older, *recorded)]
-    for f, raw in zip(files, ld._decode_bulk(files), strict=True):
-        _same_raw(raw, ld._decode_one(f))
-    unknown = ld._decode_bulk(files[:1])[0].tables["conflicts"][ld.n.N_CELLS]
+    files = [dec.gather(p) for p in (older, *recorded)]
+    for f, raw in zip(files, decode_bulk(files), strict=True):
+        _same_raw(raw, decode_one(f))
+    unknown = decode_bulk(files[:1])[0].tables["conflicts"][dec.n.N_CELLS]
     assert len(unknown) and (unknown == ld.MISSING_INT).all()  # NA in the table
 
 
@@ -129,13 +135,13 @@ def test_unusual_files_are_decoded_one_by_one_with_the_same_result(
     items = ld._load_batch([(str(p), p.stem) for p in files])
     for item, path in zip(items[1:3], files[1:3], strict=True):
         assert isinstance(item, ld.RawRun)
-        ref = ld._decode_one(ld._gather(src, path.stem))  # the original file under this one's name
-        ref.file = ref.info[ld.n.FILE] = str(path)
+        ref = decode_one(dec.gather(src, path.stem))  # the original file under this one's name
+        ref.file = ref.info[dec.n.FILE] = str(path)
         _same_raw(item, ref)
     assert isinstance(items[3], ld.RecordingError) and "moves of robot R2 disagree" in str(items[3])
     assert isinstance(items[4], ld.RecordingError) and "no moves for robot R3" in str(items[4])
     for i in (0, 5):  # the well-formed files around them are not affected
-        _same_raw(items[i], ld._decode_one(ld._gather(files[i], files[i].stem)))
+        _same_raw(items[i], decode_one(dec.gather(files[i], files[i].stem)))
 
 
 # ---- livelock windows ------------------------------------------------------------------------------------
@@ -161,7 +167,7 @@ def test_all_cycles_finds_the_windows_of_robot_by_robot() -> None:
         starts = np.cumsum([len(t) for t in tracks]) - [len(t) for t in tracks]
         max_period, min_repeats = int(rng.integers(2, 9)), int(rng.integers(1, 4))
         expected = [
-            (g, *w) for g, t in enumerate(tracks) for w in dl._robot_cycles(t, max_period, min_repeats)
+            (g, *w) for g, t in enumerate(tracks) for w in robot_cycles_reference(t, max_period, min_repeats)
         ]
         found = [
             (int(group[a]), p, a - int(starts[group[a]]), b - int(starts[group[a]]))

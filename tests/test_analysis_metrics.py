@@ -15,6 +15,7 @@ import pytest
 from mrd.analysis import deadlocks as dl
 from mrd.analysis import metrics as m
 from mrd.analysis import names as n
+from mrd.analysis import per_run
 
 from tests.oracle import dijkstra_cost
 
@@ -54,7 +55,7 @@ def analyse(steps, robots, runs, maps, **kw):
     rt = m.robot_metrics(steps, robots, runs=runs, maps=maps)
     viol = m.violations(steps, maps, runs)
     dead = dl.detect(steps, robots, maps=maps, runs=runs, **kw)
-    run = m.run_metrics(rt, steps, runs=runs, deadlocks=dead, viol=viol)
+    run = per_run.run_metrics(rt, steps, runs=runs, deadlocks=dead, viol=viol)
     return rt, viol, dead, run
 
 
@@ -297,9 +298,9 @@ def test_conflicts_are_counted_per_robot_and_per_run() -> None:
     assert rt[n.CONFLICTS].tolist() == [2, 2, 2]
     assert rt[n.conflict_col("CST1")].tolist() == [1, 2, 1]
     assert rt[n.conflict_col("adjacent")].tolist() == [1, 0, 1]
-    run = m.run_metrics(rt, steps, conflicts=conflicts).iloc[0]
+    run = per_run.run_metrics(rt, steps, conflicts=conflicts).iloc[0]
     assert (run[n.CONFLICTS], run[n.conflict_col("CST1")], run[n.conflict_col("adjacent")]) == (3, 2, 1)
-    by_family = m.conflict_counts(conflicts, runs)
+    by_family = per_run.conflict_counts(conflicts, runs)
     assert by_family[[n.PLANNER, n.FAMILY, n.RUNS, n.conflict_col("CST1")]].values.tolist() == [
         ["hand", "hand/c", 1, 2]
     ]
@@ -339,7 +340,7 @@ def test_success_rate_vs_robots() -> None:
             n.SUCCESS: [True, False, True, True, True],
         }
     )
-    out = m.success_vs_robots(t)
+    out = per_run.success_vs_robots(t)
     assert out[[n.PLANNER, n.ROBOTS, n.RUNS, n.SUCCESSES]].values.tolist() == [
         ["p", 2, 2, 1],
         ["p", 4, 1, 1],

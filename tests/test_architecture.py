@@ -39,3 +39,49 @@ def test_core_modules_import_no_io_layer(module: str) -> None:
         i for i in _imports(MRD / f"{module}.py") if i.split(".")[0] in FORBIDDEN or i.startswith(FORBIDDEN)
     )
     assert not bad, f"mrd.{module} imports {bad}"
+
+
+# ---- layers above the core -------------------------------------------------------------------------------
+ROOT = MRD.parent
+LAYERS = {  # package -> (its folder, the packages it must never import)
+    "mrd.analysis": (ROOT / "analysis", ("mrd.batch", "mrd.cli")),
+    "mrd.recorders": (ROOT / "recorders", ("mrd.analysis", "mrd.batch", "mrd.cli")),
+    "mrd.batch": (MRD / "batch", ("mrd.cli",)),
+}
+"""docs/architecture.md's layer contracts: analysis reads stored runs and knows nothing of how they were
+run (batch) or asked for (cli); recorders write runs and read none back; batch is driven by the CLI, never
+the other way round. Imports inside functions count too (``ast.walk`` sees every import statement)."""
+
+
+def _layer_violations(package: str) -> list[str]:
+    folder, forbidden = LAYERS[package]
+    return sorted(
+        f"{package}.{path.stem} imports {name}"
+        for path in folder.glob("*.py")
+        for name in _imports(path)
+        if any(name == f or name.startswith(f + ".") for f in forbidden)
+    )
+
+
+def test_the_layers_name_real_packages() -> None:
+    for folder, _ in LAYERS.values():
+        assert (folder / "__init__.py").is_file(), folder
+
+
+@pytest.mark.parametrize("package", sorted(LAYERS))
+def test_layers_import_only_downwards(package: str) -> None:
+    bad = _layer_violations(package)
+    assert not bad, "; ".join(bad)
+
+
+def test_the_layer_check_sees_a_forbidden_import(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The check fails on an added upward import, at module level or inside a function."""
+    for i, source in enumerate(("from mrd.cli.run import run_summary\n",
+                                "def f():\n    import mrd.batch.frames\n")):  # fmt: skip
+        folder = tmp_path / str(i)
+        folder.mkdir()
+        (folder / "upward.py").write_text(source)
+        monkeypatch.setitem(LAYERS, "mrd.analysis", (folder, ("mrd.batch", "mrd.cli")))
+        assert _layer_violations("mrd.analysis") == [
+            f"mrd.analysis.upward imports {'mrd.cli.run' if i == 0 else 'mrd.batch.frames'}"
+        ]

@@ -17,9 +17,10 @@ from typing import Any
 
 import pandas as pd
 import pytest
+from mrd.analysis.from_events import RunCollector
 from typer.testing import CliRunner
 
-from mrd.batch.frames import RunCollector, run_metrics_row
+from mrd.batch.frames import run_metrics_row
 from mrd.batch.plan import plan_runs, run_id
 from mrd.batch.results import ERROR, OK, TIMING_COLUMNS, load_results, result_path, write_result
 from mrd.batch.runner import run_batch

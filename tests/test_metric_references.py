@@ -14,11 +14,12 @@ from hypothesis import strategies as st
 from mrd.analysis import deadlocks as dl
 from mrd.analysis import metrics as m
 from mrd.analysis import names as n
+from mrd.analysis import per_run
+from mrd.analysis.from_events import RunCollector
 from mrd.analysis.load import Loaded
 from mrd.analysis.report import Options, analyze, concat, run_table
 from mrd.recorders.base import NullRecorder, record_run
 
-from mrd.batch.frames import RunCollector
 from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import iter_run
 from tests.reference_metrics import revisits_reference, run_metrics_reference
@@ -40,10 +41,9 @@ def corpus() -> list[Loaded]:
 
 def _inputs(lo: Loaded) -> dict[str, Any]:
     o = Options()
-    with m.presorted(lo.steps):
-        robot_table = m.robot_metrics(lo.steps, lo.robots, runs=lo.runs, conflicts=lo.conflicts)
-        dead = dl.detect(lo.steps, lo.robots, k=o.k, maps=lo.maps, runs=lo.runs)
-        viol = m.violations(lo.steps, lo.maps, lo.runs)
+    robot_table = m.robot_metrics(lo.steps, lo.robots, runs=lo.runs, conflicts=lo.conflicts)
+    dead = dl.detect(lo.steps, lo.robots, k=o.k, maps=lo.maps, runs=lo.runs)
+    viol = m.violations(lo.steps, lo.maps, lo.runs)
     return {
         "robot_table": robot_table,
         "steps": lo.steps,
@@ -56,7 +56,7 @@ def _inputs(lo: Loaded) -> dict[str, Any]:
 
 
 def _same(kw: dict[str, Any]) -> None:
-    pd.testing.assert_frame_equal(m.run_metrics(**kw), run_metrics_reference(**kw), check_exact=True)
+    pd.testing.assert_frame_equal(per_run.run_metrics(**kw), run_metrics_reference(**kw), check_exact=True)
 
 
 def test_run_metrics_equal_the_group_by_version_run_by_run_and_all_at_once(corpus: list[Loaded]) -> None:

@@ -106,6 +106,7 @@ def discard_recording(task: RunTask) -> None:
 def warm_up(plugins: tuple[str, ...]) -> int:
     """Import what runs need (and the plugins) before the driver starts timing this worker."""
     import mrd.analysis.deadlocks
+    import mrd.analysis.from_events
     import mrd.analysis.metrics
     import mrd.batch.frames
     import mrd.recorders.rerun_recorder
@@ -121,7 +122,8 @@ def warm_up(plugins: tuple[str, ...]) -> int:
 def execute(task: RunTask) -> dict[str, Any]:
     """Run one task in a worker; never raises for a failing run (its row says what happened)."""
     t0 = time.perf_counter()
-    from mrd.batch.frames import RunCollector, run_metrics_row
+    from mrd.analysis.from_events import RunCollector
+    from mrd.batch.frames import run_metrics_row
 
     collector = RunCollector()
     try:

@@ -67,11 +67,11 @@ def run_within(sc: Scenario, planner: str, limit: float | None) -> RunResult:
 
 def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]:
     """The JSON object of ``mrd run --json``: moves, lengths and event counts from ``mrd analyze``'s own
-    metrics of the run (``mrd.batch.frames`` builds its tables from the events, no file), validation
+    metrics of the run (``mrd.analysis.from_events`` builds its tables from the events, no file), validation
     from the validator. One definition of each number for ``run``, ``analyze`` and ``batch``."""
     from mrd.analysis import names as n
+    from mrd.analysis.from_events import RunCollector
     from mrd.analysis.metrics import robot_metrics
-    from mrd.batch.frames import RunCollector
 
     collector = RunCollector()
     events: list[Event] = [result.start, *result.steps, result.end]
