@@ -1,4 +1,5 @@
 """Metrics of stored runs: pure functions from tidy DataFrames to DataFrames (definitions: docs/analysis.md).
+Here: per robot, the single-robot optimum and collisions; per run and across runs: ``mrd.analysis.per_run``.
 
 Inputs are the tables ``mrd.analysis.load`` produces (or hand-made ones with the same columns):
 
@@ -8,6 +9,8 @@ Inputs are the tables ``mrd.analysis.load`` produces (or hand-made ones with the
 * ``maps``: run -> ground-truth ``[y, x]`` uint8 map (0 free, 1 known obstacle, 2 hidden obstacle);
 * ``planner`` / ``conflicts``: per-step planner bookkeeping and conflict events, optional.
 
+Each function taking ``steps`` has a variant taking the sorted view instead (``robot_table``,
+``violations_in``), which ``mrd.analysis.report`` calls with the one view its ``RunTables`` keeps.
 Nothing here looks at planner internals: everything is computed from recorded positions, and collision
 counts come from ``mrd.validate.validate`` (the project's single definition of a collision) applied to
 those positions.
