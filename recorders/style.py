@@ -1,0 +1,61 @@
+"""How an mrd recording looks in the viewer: colours, sizes, the legend text (docs/recording-schema.md).
+None of it is read by analysis; the recorder's channels and static entities take it from here."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+HEADING_LENGTH = 0.75
+"""Length of a heading arrow in cells: it sticks out of the robot's disc (radius 0.35)."""
+MAP_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
+    (0, "free", (235, 235, 235)),
+    (1, "obstacle", (40, 40, 40)),
+    (2, "hidden obstacle", (170, 150, 215)),
+)
+SENSED_COLOR = (0, 0, 0)
+CONFLICT_COLOR = (230, 40, 40)
+"""Outline of a robot that got AUVs this step (a conflict marker)."""
+ESCAPE_COLOR = (250, 170, 0)
+"""Outline of a robot that the escape layer moves this step."""
+UNREACHED_COLOR = (120, 120, 130)
+"""Outline, at the last step, of a robot that is not at its goal."""
+TRAIL_STEPS = 6
+"""Cells per trail: where a robot was over its last few steps (longer trails tangle at 50 robots)."""
+LABEL_ROBOTS = 16
+"""Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
+on 2-pixel discs hide the map)."""
+LEGEND_TEXT = """\
+**Map**: light cells free, dark cells obstacles, lavender cells obstacles that are hidden until sensed;
+black outlines are the cells sensed so far.
+
+**Robots**: a disc in the robot's colour (R1 red, R2 green, R3 blue, R4 orange, then 60 more), its
+heading arrow, its goal as a small dot, its planned path as a line.
+
+**AUVs**: translucent squares in a robot's colour are cells blocked *for that robot* this step
+(artificial untraversable vertices, docs/auv-templates.md).
+
+**Trails and windows**: a darker line behind a robot is where it was over its last steps; a thin square
+in its colour is its sensing window (up to 16 robots).
+
+**Markers**: a red outline is a robot that got AUVs from a conflict this step (the label names the rule),
+an amber one a robot that the escape layer moves; at the last step a grey one is a robot that did not reach
+its goal, labelled with why it stood still.
+
+Select a robot in the blueprint panel (`/robots/<id>`) to see its path, AUVs, moves and D* Lite keys.
+"""
+
+
+def heading_arrows(
+    centres: npt.NDArray[np.float32], steps: npt.NDArray[np.float32], width: int, height: int
+) -> npt.NDArray[np.float32]:
+    """``HEADING_LENGTH`` x each unit step ``(dx, dy)`` from each cell centre, shortened where it would
+    leave the map: a robot on an edge cell heading outward (typically at its goal, at the last step) gets
+    an arrow that ends on the map's border."""
+    room = np.full(len(centres), HEADING_LENGTH, dtype=np.float64)
+    for axis, size in ((0, width), (1, height)):
+        d, c = steps[:, axis].astype(np.float64), centres[:, axis].astype(np.float64)
+        safe = np.where(d == 0, 1.0, d)
+        limit = np.where(d > 0, (size - c) / safe, np.where(d < 0, c / -safe, np.inf))
+        room = np.minimum(room, limit)
+    return (steps * room[:, None]).astype(np.float32)
