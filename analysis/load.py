@@ -129,19 +129,14 @@ class Loaded:
 # What analysis reads, per component (docs/recording-schema.md). Chunks are filtered by entity *and*
 # component inside the SDK, so columns nobody reads (headings, wait reasons, series colours, g/rhs tensors
 # of full-detail files, ...) are never converted to Arrow record batches.
-_PROPERTY_FIELDS = (
-    "scenario", "description", "planner", "seed", "cost", "corner_cutting", "connectivity", "sensing_radius",
-    "max_steps",
-    "mrd_version", "schema_version", "width", "height", "robot_ids", "robot_paths", "starts", "goals",
-    "extra", "status", "steps",
-)  # fmt: skip
-_MOVE = ("from_x", "from_y", "to_x", "to_y", n.ACTION)
-_CONFLICT = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells", "new_cells")
-_ESCAPE = (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS, n.LOWER_BOUND, n.PLAN_METHOD)
-_POSITIONS = "Points2D:positions"
-_SCALARS = "Scalars:scalars"
-_SENSED_CENTERS = "Boxes2D:centers"
-_MAP_BUFFER, _MAP_FORMAT = "SegmentationImage:buffer", "SegmentationImage:format"
+_PROPERTY_FIELDS = schema.read_properties()
+_MOVE = schema.MOVE_ENTITY.read()  # from_x, from_y, to_x, to_y, action
+_CONFLICT = schema.CONFLICTS_ENTITY.read()  # new_cells last: optional (older files have none)
+_ESCAPE = schema.ESCAPES_ENTITY.read()
+_POSITIONS = schema.POSITIONS_ENTITY.read()[0]
+_SCALARS = schema.EXPANSIONS_ENTITY.read()[0]
+_SENSED_CENTERS = schema.SENSED_ENTITY.read()[0]
+_MAP_BUFFER, _MAP_FORMAT = schema.MAP_ENTITY.read()
 _COMPONENTS = sorted(
     {*_PROPERTY_FIELDS, *_MOVE, *_PLANNER_FLOATS, *_PLANNER_INTS, *_CONFLICT, *_ESCAPE, _POSITIONS, _SCALARS,
      _SENSED_CENTERS, _MAP_BUFFER, _MAP_FORMAT}
