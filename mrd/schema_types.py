@@ -8,7 +8,7 @@ from dataclasses import dataclass
 _TYPE_NAMES = {"int64": "int", "double": "float", "string": "str", "bool": "bool"}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity: hashed per column written (functools.cache)
 class Component:
     """One component of an entity, named as it is written: ``from_x`` (a plain value, like ``AnyValues``)
     or ``Points2D:positions`` (of Rerun's archetype ``Points2D``, Rerun component type ``rerun`` =

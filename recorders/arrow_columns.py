@@ -215,6 +215,13 @@ class Columns:
         self.fields.append(_field(entity, comp, column.type))
         self.arrays.append(column)
 
+    def extend(self, other: Columns) -> None:
+        """Add ``other``'s components (on the same steps: one batch instead of two)."""
+        if other.static != self.static or not np.array_equal(other.steps, self.steps):
+            raise ValueError("only columns on the same steps can be sent as one batch")
+        self.fields += other.fields
+        self.arrays += other.arrays
+
     def send(self, rec: rr.RecordingStream) -> None:
         if not self.arrays or self.rows == 0:
             return

@@ -42,6 +42,9 @@ def _y_axis(tops: Mapping[str, float] | None, series: str) -> rrb.ScalarAxis | N
     return rrb.ScalarAxis(range=(0.0, max(1.0, 1.1 * float(tops[series]))))
 
 
+_SERIES = (("Expansions per step", schema.EXPANSIONS_ENTITY), ("Replan time (µs)", schema.REPLAN_ENTITY))
+
+
 def make_blueprint(
     width: int,
     height: int,
@@ -71,8 +74,6 @@ def make_blueprint(
         # view defaults instead of a radius per strip in the data: one value instead of a column per robot
         defaults=[rr.LineStrips2D.from_fields(radii=PATH_RADIUS)],
     )
-    expansions = [f"+ /metrics/{rid}/expansions" for rid in robot_paths]
-    replan = [f"+ /metrics/{rid}/replan_us" for rid in robot_paths]
     # step 0 holds every robot's initial plan (thousands of expansions on a big map): the per-step plots
     # start at step 1, so that later replans are not flattened by it
     after_initial = rrb.VisibleTimeRange(
@@ -84,21 +85,16 @@ def make_blueprint(
         root: rrb.Container | rrb.View = rrb.Horizontal(grid, legend, column_shares=[4, 1])
     else:
         side = rrb.Vertical(
-            rrb.TimeSeriesView(
-                name="Expansions per step",
-                origin=schema.METRICS,
-                contents=expansions,
-                time_ranges=[after_initial],
-                plot_legend=plot_legend,
-                axis_y=_y_axis(series_tops, "expansions"),
-            ),
-            rrb.TimeSeriesView(
-                name="Replan time (µs)",
-                origin=schema.METRICS,
-                contents=replan,
-                time_ranges=[after_initial],
-                plot_legend=plot_legend,
-                axis_y=_y_axis(series_tops, "replan_us"),
+            *(
+                rrb.TimeSeriesView(
+                    name=title,
+                    origin=schema.METRICS,
+                    contents=[f"+ {e.at(rid)}" for rid in robot_paths],
+                    time_ranges=[after_initial],
+                    plot_legend=plot_legend,
+                    axis_y=_y_axis(series_tops, e.path.rsplit("/", 1)[-1]),
+                )
+                for title, e in _SERIES
             ),
             # one log entity: its cut-off path column would take the room the messages need
             rrb.TextLogView(name="Conflicts", origin=schema.LOG, columns=_LOG_COLUMNS),

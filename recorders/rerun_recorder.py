@@ -38,7 +38,7 @@ from mrd.errors import WriteError
 from mrd.events import PATH_CAP, RunEnd, RunStart, StepRecord
 from mrd.schema_types import Property
 
-from .arrow_columns import ints, strs
+from .arrow_columns import Columns, ints, strs
 from .blueprint import make_blueprint
 from .channels import Channel, RunInfo
 from .channels_events import Conflicts, Escapes, Log
@@ -295,9 +295,17 @@ class RerunRecorder:
         rec = self._rec
         if rec is None:
             raise RuntimeError("the recording is closed")
+        # batches on the same steps go as one (one conversion in Rerun for many entities)
+        merged: dict[bytes, Columns] = {}
         for channel in channels:
             for cols in channel.columns():
-                cols.send(rec)
+                key = cols.steps.tobytes()
+                if key in merged:
+                    merged[key].extend(cols)
+                else:
+                    merged[key] = cols
+        for cols in merged.values():
+            cols.send(rec)
 
     def _close(self) -> bytes:
         """End the stream and free it (streams leak unless cleaned up); the encoded recording.
