@@ -62,9 +62,9 @@ def make_blueprint(
     # one entry per robot: view contents only match a whole path or a "/**" suffix, not "/robots/*/path"
     # the robots as drawn: one entity each (/world/robots/<id>); /positions (all of them in one batch, for
     # analysis) is outside /world, or every robot would be drawn twice
-    grid_contents = ["+ /world/**"] if detail != "summary" else ["+ /world/**", f"+ {schema.POSITIONS}"]
+    grid_contents = [f"+ {schema.WORLD}/**"] + ([f"+ {schema.POSITIONS}"] if detail == "summary" else [])
     for rid in robot_paths:
-        grid_contents += [f"+ /robots/{rid}/path", f"+ /robots/{rid}/auv"]
+        grid_contents += [f"+ {schema.PATH_ENTITY.at(rid)}", f"+ {schema.AUV_ENTITY.at(rid)}"]
     grid = rrb.Spatial2DView(
         name="Grid",
         origin="/",

@@ -134,7 +134,8 @@ def _send_default_blueprint(rec: rr.RecordingStream, blueprint: rr.blueprint.Blu
     reference to its own stream, so the stream, its 2 batcher threads and its buffers are never freed, not
     even by ``flush_and_cleanup_orphaned_recordings``: 1.2-1.6 MiB per recording in a long-lived batch
     worker (measured on 0.41: 1,628 KiB/recording with the public call, 7 KiB with this; on 0.47: 1,240 KiB
-    and 12 KiB; ``benchmarks/bench_memory.py``). The same steps
+    and 12 KiB; again on 0.47.0 for issue 22, 300 recordings of paper/cst3-n after 30: 1,370 KiB and 12 KiB,
+    so the workaround stays; ``benchmarks/bench_memory.py``). The same steps
     are done here while keeping the stream, and its ``disconnect()`` swaps the memory sink out, which
     breaks the cycle; ``_close``'s cleanup then frees it. This needs four non-public names
     (``rerun_bindings.new_blueprint`` and ``send_blueprint``, ``RecordingStream._from_native``,

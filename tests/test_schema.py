@@ -31,7 +31,7 @@ def test_docs_embed_the_schema_tables_from_the_schema(table: str) -> None:
     text = DOC.read_text()
     begin, end = f"<!-- schema-table:{table}:begin -->", f"<!-- schema-table:{table}:end -->"
     block = text.split(begin)[1].split(end)[0]
-    assert block.strip() == schema.schema_markdown(table).strip()
+    assert block.strip() == schema.schema_markdown(table).strip(), "run python tools/schema_docs.py"
 
 
 def _pattern(path: str) -> re.Pattern[str]:
