@@ -82,7 +82,8 @@ class Property:
     ``bool`` (one instance), ``str[]``, ``bool[]`` (one per robot) or ``cells`` (``[x0, y0, x1, y1, ...]``).
     ``when``: ``start`` (sent at ``begin``) or ``end`` (at the end of a successful run). ``source``:
     ``run`` = the attribute of that name of ``RunStart`` / ``RunEnd``, ``recorder`` = computed by the
-    writer. Adding a ``RunStart`` field to every recording is one ``Property(..., source="run")`` line."""
+    writer. Adding a ``RunStart`` field to every recording is one ``Property`` line (then
+    ``python tools/schema_docs.py``); a ``column`` makes the loader read it."""
 
     name: str
     kind: str
@@ -90,6 +91,8 @@ class Property:
     meaning: str
     column: str | None = None
     source: str = "run"
+    attr: str | None = None
+    """The event's attribute when it is not ``name`` (dotted for a nested one: ``settings.cost``)."""
 
     def markdown(self) -> str:
         kind = {"str[]": "str, N instances", "bool[]": "bool, N instances", "cells": "int, 2N instances"}

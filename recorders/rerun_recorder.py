@@ -104,7 +104,12 @@ def property_values(when: str, run: RunStart | RunEnd, computed: dict[str, Any])
     ``run`` property is the event's attribute of that name, a ``recorder`` one comes from ``computed``."""
     out = {}
     for p in schema.properties(when):
-        value = getattr(run, p.name) if p.source == "run" else computed[p.name]
+        value: Any = run
+        if p.source == "run":
+            for part in (p.attr or p.name).split("."):
+                value = getattr(value, part)
+        else:
+            value = computed[p.name]
         out[p.name] = _property_value(p, value)
     return out
 

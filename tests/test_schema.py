@@ -121,3 +121,16 @@ def test_properties_are_one_list_written_whole(tmp_path: Path) -> None:
         written += [f.name for f in rb.schema if (f.metadata or {}).get(b"rerun:kind") == b"data"]
     assert sorted(written) == sorted(p.name for p in schema.PROPERTIES_TABLE)
     assert len({p.name for p in schema.PROPERTIES_TABLE}) == len(schema.PROPERTIES_TABLE)
+
+
+def test_a_property_added_to_the_table_is_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The extension point for new run settings: one ``Property`` line, nothing else in the writer."""
+    extra = schema.Property("robots_again", "str[]", "start", "test only", attr="robot_ids")
+    monkeypatch.setattr(schema, "PROPERTIES_TABLE", (*schema.PROPERTIES_TABLE, extra))
+    path = tmp_path / "demo.rrd"
+    record_run(iter_run(load_scenario("paper/demo"), "mrdstar"), RerunRecorder(path, "summary"))
+    values = {}
+    for chunk in rr.chunk.RrdReader(path).store().stream().filter(content=schema.PROPERTIES).to_chunks():
+        rb = chunk.to_record_batch()
+        values.update({name: rb.column(name)[0].as_py() for name in rb.schema.names})
+    assert values["robots_again"] == ["R1", "R2", "R3", "R4"]
