@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from mrd.grid import Cell
 from mrd.moves import Heading
+from mrd.settings import RunSettings, WithSettings
 
 Action: TypeAlias = Literal["move", "wait", "at_goal", "stopped"]
 """move: changed cell; wait: stayed this step (see ``wait_reason``); at_goal: stays at its goal and no
@@ -162,17 +163,15 @@ class StepRecord:
     escapes: tuple[EscapeEvent, ...] = ()
 
 
-@dataclass(frozen=True)
-class RunStart:
-    """Static description of a run, yielded before the first step."""
+@dataclass(frozen=True, init=False)
+class RunStart(WithSettings):
+    """Static description of a run, yielded before the first step.
+
+    ``settings`` are the scenario's (``start.cost``... read them); they may also be given one by one, as
+    for ``Scenario``."""
 
     scenario: str
     planner: str
-    seed: int
-    cost: str
-    corner_cutting: bool
-    sensing_radius: int
-    max_steps: int
     truth: npt.NDArray[np.uint8]
     """Ground truth ``[y, x]``: 0 free, 1 obstacle known in advance, 2 obstacle hidden until sensed."""
     robot_ids: tuple[str, ...]
@@ -181,8 +180,36 @@ class RunStart:
     description: str = ""
     extra: dict[str, str] = field(default_factory=dict)
     """Planner settings as flat strings (template set, a peer's solve...)."""
-    connectivity: int = 8
-    """4 (N, E, S, W) or 8 (also the diagonals): ``Scenario.connectivity``, the move model's neighbours."""
+    settings: RunSettings = field(default_factory=RunSettings)
+
+    def __init__(
+        self,
+        scenario: str,
+        planner: str,
+        truth: npt.NDArray[np.uint8],
+        robot_ids: tuple[str, ...],
+        starts: tuple[Cell, ...],
+        goals: tuple[Cell, ...],
+        description: str = "",
+        extra: dict[str, str] | None = None,
+        settings: RunSettings | None = None,
+        *,
+        seed: int | None = None,
+        cost: str | None = None,
+        corner_cutting: bool | None = None,
+        sensing_radius: int | None = None,
+        max_steps: int | None = None,
+        connectivity: int | None = None,
+    ) -> None:
+        values = {"scenario": scenario, "planner": planner, "truth": truth, "robot_ids": robot_ids,
+                  "starts": starts, "goals": goals, "description": description,
+                  "extra": {} if extra is None else extra}  # fmt: skip
+        for key, value in values.items():
+            object.__setattr__(self, key, value)
+        given = {"seed": seed, "cost": cost, "corner_cutting": corner_cutting,
+                 "sensing_radius": sensing_radius, "max_steps": max_steps,
+                 "connectivity": connectivity}  # fmt: skip
+        object.__setattr__(self, "settings", (settings or RunSettings()).overridden(**given))
 
 
 @dataclass(frozen=True)

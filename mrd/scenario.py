@@ -10,7 +10,7 @@ exists but is absent from every robot's belief until sensed).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -19,15 +19,11 @@ import numpy.typing as npt
 from mrd.errors import ScenarioError, quote
 from mrd.grid import FREE, OBSTACLE, UNKNOWN, Cell, Grid
 from mrd.moves import MoveModel
+from mrd.settings import RunSettings, SettingError, WithSettings
 
 TRUTH_FREE = np.uint8(0)
 TRUTH_KNOWN = np.uint8(1)
 TRUTH_HIDDEN = np.uint8(2)
-
-DEFAULT_SENSING_RADIUS = 3
-"""The paper's 48 cells around the robot: a 7x7 window."""
-DEFAULT_MAX_STEPS = 500
-INT64_MAX = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -37,24 +33,48 @@ class RobotSpec:
     goal: Cell
 
 
-@dataclass(frozen=True)
-class Scenario:
+@dataclass(frozen=True, init=False)
+class Scenario(WithSettings):
+    """A map, robots in priority order and the run's ``settings`` (``sc.cost``... read them).
+
+    The settings may also be given one by one (``Scenario(..., max_steps=60)``, ``replace(sc, seed=1)``):
+    each one given replaces that of ``settings``."""
+
     name: str
     truth: npt.NDArray[np.uint8]
     robots: tuple[RobotSpec, ...]
     description: str = ""
-    cost: str = "unit"
-    corner_cutting: bool = False
-    connectivity: int = 8
-    sensing_radius: int = DEFAULT_SENSING_RADIUS
-    max_steps: int = DEFAULT_MAX_STEPS
-    seed: int = 0
+    settings: RunSettings = field(default_factory=RunSettings)
     source: str = ""
 
-    def __post_init__(self) -> None:
-        truth = np.array(self.truth, dtype=np.uint8, copy=True)
-        truth.setflags(write=False)
-        object.__setattr__(self, "truth", truth)
+    def __init__(
+        self,
+        name: str,
+        truth: npt.ArrayLike,
+        robots: tuple[RobotSpec, ...],
+        description: str = "",
+        settings: RunSettings | None = None,
+        source: str = "",
+        *,
+        cost: str | None = None,
+        corner_cutting: bool | None = None,
+        connectivity: int | None = None,
+        sensing_radius: int | None = None,
+        max_steps: int | None = None,
+        seed: int | None = None,
+    ) -> None:
+        truth_array = np.array(truth, dtype=np.uint8, copy=True)
+        truth_array.setflags(write=False)
+        for key, value in (("name", name), ("truth", truth_array), ("robots", tuple(robots)),
+                           ("description", description), ("source", source)):  # fmt: skip
+            object.__setattr__(self, key, value)
+        given = {"cost": cost, "corner_cutting": corner_cutting, "connectivity": connectivity,
+                 "sensing_radius": sensing_radius, "max_steps": max_steps, "seed": seed}  # fmt: skip
+        try:
+            run_settings = (settings or RunSettings()).overridden(**given)
+        except SettingError as exc:
+            raise ScenarioError(f"{source or name}: {exc}") from None
+        object.__setattr__(self, "settings", run_settings)
         validate_scenario(self)
 
     @property
@@ -67,7 +87,14 @@ class Scenario:
 
     @property
     def model(self) -> MoveModel:
-        return MoveModel(cost=self.cost, corner_cutting=self.corner_cutting, connectivity=self.connectivity)  # type: ignore[arg-type]
+        return self.settings.model
+
+    def with_settings(self, **given: Any) -> Scenario:
+        """This scenario with each given run setting (``max_steps=60``; None keeps its own) replaced,
+        checked again (a ScenarioError names the scenario)."""
+        if all(v is None or getattr(self.settings, k) == v for k, v in given.items()):
+            return self
+        return replace(self, **given)
 
     def obstacles(self) -> npt.NDArray[np.bool_]:
         """Every real obstacle (known or hidden), ``[y, x]``: what the validator checks against."""
@@ -81,26 +108,6 @@ class Scenario:
         return Grid(states)
 
 
-def setting_overrides(
-    cost: str | None = None,
-    corner_cutting: bool | None = None,
-    sensing_radius: int | None = None,
-    max_steps: int | None = None,
-    connectivity: int | None = None,
-) -> dict[str, Any]:
-    """The run settings actually given (None keeps the scenario's own), as ``Scenario`` keywords.
-
-    One definition for ``mrd run``/``mrd record`` options and batch specs alike."""
-    given = {"cost": cost, "corner_cutting": corner_cutting, "sensing_radius": sensing_radius,
-             "max_steps": max_steps, "connectivity": connectivity}  # fmt: skip
-    return {k: v for k, v in given.items() if v is not None}
-
-
-def with_settings(sc: Scenario, overrides: dict[str, Any]) -> Scenario:
-    """``sc`` with ``overrides`` (from :func:`setting_overrides`) applied and validated again."""
-    return replace(sc, **overrides) if overrides else sc
-
-
 def validate_scenario(sc: Scenario) -> None:
     """Clear errors for scenarios that cannot be run (raises ScenarioError)."""
     where = f"{sc.source or sc.name}: "
@@ -108,21 +115,6 @@ def validate_scenario(sc: Scenario) -> None:
         raise ScenarioError(f"{where}the map is empty")
     if sc.truth.max(initial=0) > 2:
         raise ScenarioError(f"{where}map values must be 0 (free), 1 (obstacle) or 2 (hidden obstacle)")
-    if sc.cost not in ("unit", "octile"):
-        raise ScenarioError(f"{where}cost must be 'unit' or 'octile', not {quote(sc.cost)}")
-    if sc.connectivity not in (4, 8):
-        raise ScenarioError(f"{where}connectivity must be 4 or 8, not {quote(sc.connectivity)}")
-    if sc.sensing_radius < 1:
-        raise ScenarioError(
-            f"{where}sensing_radius must be at least 1 (a robot must see a hidden obstacle before it "
-            f"could step into it), got {sc.sensing_radius}"
-        )
-    if sc.max_steps < 1:
-        raise ScenarioError(f"{where}max_steps must be at least 1, got {sc.max_steps}")
-    limits = (("seed", sc.seed), ("max_steps", sc.max_steps), ("sensing_radius", sc.sensing_radius))
-    for what, value in limits:
-        if not 0 <= value <= INT64_MAX:  # recordings and result tables store them as int64
-            raise ScenarioError(f"{where}{what} must be between 0 and {INT64_MAX}, got {value}")
     if not sc.robots:
         raise ScenarioError(f"{where}a scenario needs at least one robot")
     h, w = sc.truth.shape

@@ -22,20 +22,14 @@ from mrd.builtin import datasets_root
 from mrd.errors import MapFormatError, MrdError, ScenarioError, quote, shown
 from mrd.grid import Cell
 from mrd.inputs import read_input_text
-from mrd.scenario import (
-    DEFAULT_MAX_STEPS,
-    DEFAULT_SENSING_RADIUS,
-    TRUTH_FREE,
-    TRUTH_HIDDEN,
-    TRUTH_KNOWN,
-    RobotSpec,
-    Scenario,
-)
+from mrd.scenario import TRUTH_FREE, TRUTH_HIDDEN, TRUTH_KNOWN, RobotSpec, Scenario
+from mrd.settings import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, SETTING_FIELDS, SETTING_NAMES
 
-_TOP_KEYS = {
-    "name": str, "description": str, "cost": str, "corner_cutting": bool, "connectivity": int,
-    "sensing_radius": int, "max_steps": int, "seed": int, "map": dict, "robots": list,
+_TOP_KEYS: dict[str, type] = {
+    "name": str, "description": str, **{k: f.metadata["type"] for k, f in SETTING_FIELDS.items()},
+    "map": dict, "robots": list,
 }  # fmt: skip
+"""A scenario file's keys and the TOML type of each; the run settings' from ``mrd.settings``."""
 _MAP_KEYS = {"rows", "file", "hidden"}
 _ROBOT_KEYS = {"id", "start", "goal"}
 
@@ -123,13 +117,8 @@ def parse_scenario(
         truth=truth,
         robots=tuple(robots),
         description=data.get("description", ""),
-        cost=data.get("cost", "unit"),
-        corner_cutting=data.get("corner_cutting", False),
-        connectivity=data.get("connectivity", 8),
-        sensing_radius=data.get("sensing_radius", DEFAULT_SENSING_RADIUS),
-        max_steps=data.get("max_steps", DEFAULT_MAX_STEPS),
-        seed=data.get("seed", 0),
         source=source,
+        **{k: data[k] for k in SETTING_NAMES if k in data},
     )
 
 

@@ -18,6 +18,7 @@ from mrd.mrdstar import MRDStarLite
 from mrd.naive import NaivePlanner
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, PlannerFactory
 from mrd.scenario import Scenario
+from mrd.settings import unknown_planner
 
 
 def _peer(name: str) -> PlannerFactory:
@@ -56,7 +57,7 @@ def make_planner(name: str, scenario: Scenario, capture_fields: bool = False) ->
     try:
         factory = PLANNERS[name]
     except KeyError:
-        raise MrdError(f"unknown planner {name!r} (choose from: {', '.join(sorted(PLANNERS))})") from None
+        raise MrdError(unknown_planner(name, PLANNERS)) from None
     return factory(scenario, capture_fields)
 
 
@@ -90,18 +91,13 @@ def iter_planner(
     yield RunStart(
         scenario=scenario.name,
         planner=planner,
-        seed=scenario.seed,
-        cost=scenario.cost,
-        corner_cutting=scenario.corner_cutting,
-        sensing_radius=scenario.sensing_radius,
-        max_steps=scenario.max_steps,
         truth=scenario.truth,
         robot_ids=tuple(r.id for r in scenario.robots),
         starts=tuple(r.start for r in scenario.robots),
         goals=tuple(r.goal for r in scenario.robots),
         description=scenario.description,
         extra=p.run_extra(),
-        connectivity=scenario.connectivity,
+        settings=scenario.settings,
     )
     step = 0
     while step < scenario.max_steps and ACTIVE in p.statuses():

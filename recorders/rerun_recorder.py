@@ -26,7 +26,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +39,7 @@ from mrd.events import PATH_CAP, RobotStep, RunEnd, RunStart, StepRecord
 from mrd.grid import Cell
 from mrd.moves import DIRECTIONS
 from mrd.palette import robot_rgb
+from mrd.settings import RECORDING_DETAILS, RecordingDetail
 
 from .arrow_columns import (
     ARROWS_CLASS_IDS,
@@ -81,13 +81,13 @@ from .arrow_columns import (
 )
 from .blueprint import LEGEND_ROBOTS, make_blueprint
 
-DETAILS: tuple[str, ...] = ("summary", "standard", "full")
+DETAILS = RECORDING_DETAILS
 
 
 def records_plans(detail: str) -> bool:
     """Whether a recording at ``detail`` stores planned paths (``iter_run(plans=...)``)."""
     return detail != "summary"
-Detail = Literal["summary", "standard", "full"]
+Detail = RecordingDetail
 DEFAULT_PATH_CAP = PATH_CAP
 """Points kept per planned path: enough to see where a robot heads, bounded on 1000-cell paths."""
 FIELD_CELL_LIMIT = 128 * 128

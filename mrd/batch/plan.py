@@ -10,7 +10,7 @@ import os
 import re
 import tomllib
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from mrd import __version__
@@ -18,7 +18,7 @@ from mrd.batch.results import RUNS_DIR
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError
 from mrd.errors import MrdError
 from mrd.inputs import read_input_text
-from mrd.scenario import Scenario, setting_overrides, with_settings
+from mrd.scenario import Scenario
 from mrd.scenario_files import read_toml
 
 
@@ -52,12 +52,7 @@ def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
         "scenario": scenario.name,
         "truth": [int(truth.shape[0]), int(truth.shape[1]), hashlib.sha256(truth.tobytes()).hexdigest()],
         "robots": [[r.id, *r.start, *r.goal] for r in scenario.robots],
-        "cost": scenario.cost,
-        "corner_cutting": scenario.corner_cutting,
-        "connectivity": scenario.connectivity,
-        "sensing_radius": scenario.sensing_radius,
-        "max_steps": scenario.max_steps,
-        "seed": scenario.seed,
+        **scenario.settings.as_dict(),  # cost, corner_cutting, connectivity, sensing_radius, max_steps, seed
         # was Scenario.extra (never set, since removed): kept as {} so that every run id, and so the resume of
         # an existing batch folder, stays what it was
         "extra": {},
@@ -97,18 +92,18 @@ def scenarios_of(spec: BatchSpec) -> Iterator[tuple[Scenario, str, str]]:
     from mrd.scenario_files import load_scenario, movingai_scenario, read_scenario
 
     src = str(spec.path)
-    shared = setting_overrides(spec.cost, spec.corner_cutting, spec.sensing_radius, spec.max_steps)
+    shared = spec.shared_settings
     for source in spec.sources:
         try:
             if isinstance(source, BuiltinSource):
                 for name in source.names:
                     sc = load_scenario(name)
                     mname = _map_name_of(datasets_root() / f"{name}.toml", sc.name)
-                    yield with_settings(sc, shared), source.pattern, mname
+                    yield sc.with_settings(**shared), source.pattern, mname
             elif isinstance(source, FileSource):
                 for path in source.paths:
                     sc = read_scenario(path)
-                    yield with_settings(sc, shared), source.pattern, _map_name_of(path, sc.name)
+                    yield sc.with_settings(**shared), source.pattern, _map_name_of(path, sc.name)
             else:
                 assert isinstance(source, MovingAISource)
                 for agents in source.agents:
@@ -126,7 +121,7 @@ def _connectivity_sweep(
     """Each scenario once per value of the spec's ``connectivity`` (its own when the spec has none)."""
     for sc, source, mname in scenarios:
         for conn in values or (sc.connectivity,):
-            yield (sc if conn == sc.connectivity else replace(sc, connectivity=conn)), source, mname
+            yield sc.with_settings(connectivity=conn), source, mname
 
 
 @dataclass
@@ -144,7 +139,7 @@ def plan_runs(spec: BatchSpec, out: str | os.PathLike[str]) -> Plan:
     for sc, source, mname in _connectivity_sweep(scenarios_of(spec), spec.connectivity):
         seeds = spec.seeds if spec.seeds is not None else (sc.seed,)
         for seed in seeds:
-            seeded = sc if seed == sc.seed else replace(sc, seed=seed)
+            seeded = sc.with_settings(seed=seed)
             for planner in spec.planners:
                 rid = run_id(seeded, planner)
                 if rid in tasks:

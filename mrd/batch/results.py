@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from mrd import tempfiles
+from mrd.settings import SETTING_KINDS
 from mrd.validate import VIOLATION_KINDS
 
 OK, ERROR, TIMEOUT, CRASHED = "ok", "error", "timeout", "crashed"
@@ -57,12 +58,7 @@ COLUMN_KINDS: tuple[tuple[str, str], ...] = (
     ("height", "int"),
     ("robots", "int"),
     ("planner", "str"),
-    ("seed", "int"),
-    ("cost", "str"),
-    ("corner_cutting", "bool"),
-    ("connectivity", "int"),
-    ("sensing_radius", "int"),
-    ("max_steps", "int"),
+    *SETTING_KINDS.items(),  # seed, cost, corner_cutting, connectivity, sensing_radius, max_steps
     ("detail", "str"),
     ("status", "str"),
     ("outcome", "str"),

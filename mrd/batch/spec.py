@@ -18,18 +18,27 @@ import math
 import os
 import sys
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Literal
+from typing import Any
 
 from mrd.builtin import datasets_root
 from mrd.errors import MrdError, quote
 from mrd.inputs import read_input_text
 from mrd.scenario_files import read_toml
+from mrd.settings import (
+    BATCH_DETAILS,
+    CONNECTIVITIES,
+    SETTING_FIELDS,
+    BatchDetail,
+    setting_problem,
+    unknown_planner,
+)
 
-Detail = Literal["none", "summary", "standard", "full"]
-DETAILS: tuple[str, ...] = ("none", "summary", "standard", "full")
+Detail = BatchDetail
+DETAILS = BATCH_DETAILS
 DEFAULT_DETAIL: Detail = "summary"
 DEFAULT_TIME_LIMIT = 600.0
 """Seconds per run: long enough for 40 robots on a 256x256 map, short enough to notice a hang."""
@@ -44,11 +53,9 @@ _TOP_KEYS: dict[str, str] = {
     "scenarios": "a list",
     "planners": "a list of strings",
     "seeds": "a list of integers",
-    "cost": "'unit' or 'octile'",
-    "corner_cutting": "true or false",
+    **{k: SETTING_FIELDS[k].metadata["kind"] for k in ("cost", "corner_cutting")},
     "connectivity": "4, 8 or a list of them (a sweep)",
-    "sensing_radius": "an integer >= 1",
-    "max_steps": "an integer >= 1",
+    **{k: SETTING_FIELDS[k].metadata["kind"] for k in ("sensing_radius", "max_steps")},
     "time_limit": "a finite number of seconds > 0",
     "detail": " or ".join(repr(d) for d in DETAILS),
     "plugins": "a list of strings",
@@ -116,6 +123,13 @@ class BatchSpec:
     plugins: tuple[str, ...] = ()
     """Resolved plugin references (module names, or absolute .py paths) that workers import too."""
     description: str = ""
+
+    @property
+    def shared_settings(self) -> dict[str, Any]:
+        """The run settings the spec gives every scenario (``RunSettings`` keywords; not the sweep)."""
+        given = {"cost": self.cost, "corner_cutting": self.corner_cutting,
+                 "sensing_radius": self.sensing_radius, "max_steps": self.max_steps}  # fmt: skip
+        return {k: v for k, v in given.items() if v is not None}
 
 
 # ---- locating a spec ------------------------------------------------------------------------------------
@@ -194,118 +208,149 @@ def load_spec(name_or_path: str | os.PathLike[str]) -> BatchSpec:
     return parse_spec(data, path)
 
 
-def parse_spec(data: dict[str, Any], path: Path) -> BatchSpec:
-    src = str(path)
-    base = path.resolve().parent
-    for key in data:
-        if key not in _TOP_KEYS:
-            raise SpecError(src, key, f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
+_MISSING: Any = object()
 
-    def bad(key: str, value: Any) -> SpecError:
-        return SpecError(src, key, f"must be {_TOP_KEYS[key]}, got {quote(value)}")
 
-    for key in ("name", "description"):
-        if key in data and not isinstance(data[key], str):
-            raise bad(key, data[key])
+@dataclass(frozen=True)
+class _Input:
+    """Where a spec's values are checked: the file (for messages) and its folder (relative paths)."""
 
-    # plugins first: they may define planners
+    src: str
+    base: Path
+
+    def bad(self, key: str, value: Any) -> SpecError:
+        return SpecError(self.src, key, f"must be {_TOP_KEYS[key]}, got {quote(value)}")
+
+
+def _text(key: str) -> Callable[[Any, _Input], Any]:
+    def read(value: Any, at: _Input) -> Any:
+        if value is not _MISSING and not isinstance(value, str):
+            raise at.bad(key, value)
+        return None if value is _MISSING else value
+
+    return read
+
+
+def _plugins(raw: Any, at: _Input) -> tuple[str, ...]:
+    """Import the spec's plugins (they may define planners) and ``$MRD_PLANNER_PLUGINS``'s; the resolved
+    references (``.py`` paths relative to the spec made absolute), for the workers to import too."""
+    raw = [] if raw is _MISSING else raw
+    if not isinstance(raw, list) or not all(isinstance(p, str) and p for p in raw):
+        raise at.bad("plugins", raw)
     plugins: list[str] = []
-    raw_plugins = data.get("plugins", [])
-    if not isinstance(raw_plugins, list) or not all(isinstance(p, str) and p for p in raw_plugins):
-        raise bad("plugins", raw_plugins)
-    for k, ref in enumerate([*raw_plugins, *env_plugins()]):
-        key = f"plugins[{k}]" if k < len(raw_plugins) else f"${PLUGINS_ENV}"
-        resolved = str((base / ref).resolve()) if ref.endswith(".py") and k < len(raw_plugins) else ref
+    for k, ref in enumerate([*raw, *env_plugins()]):
+        key = f"plugins[{k}]" if k < len(raw) else f"${PLUGINS_ENV}"
+        resolved = str((at.base / ref).resolve()) if ref.endswith(".py") and k < len(raw) else ref
         if resolved.endswith(".py") and not Path(resolved).is_file():
-            raise SpecError(src, key, f"no such plugin file {resolved}")
+            raise SpecError(at.src, key, f"no such plugin file {resolved}")
         try:
             import_plugin(resolved)
         except Exception as exc:
             why = f"cannot import plugin {quote(ref)}: {type(exc).__name__}: {exc}"
-            raise SpecError(src, key, why) from None
+            raise SpecError(at.src, key, why) from None
         plugins.append(resolved)
+    return tuple(plugins)
 
+
+def _planners(planners: Any, at: _Input) -> tuple[str, ...]:
     from mrd.plugins import register_entry_points
     from mrd.simulate import PLANNERS
 
     register_entry_points()
-    if "planners" not in data:
-        raise SpecError(src, "planners", "missing (a list of planner names)")
-    planners = data["planners"]
+    if planners is _MISSING:
+        raise SpecError(at.src, "planners", "missing (a list of planner names)")
     if not isinstance(planners, list) or not planners or not all(isinstance(p, str) for p in planners):
-        raise bad("planners", planners)
+        raise at.bad("planners", planners)
     for k, p in enumerate(planners):
         if p not in PLANNERS:
-            raise SpecError(
-                src, f"planners[{k}]", f"unknown planner {quote(p)} (known: {', '.join(sorted(PLANNERS))})"
-            )
+            raise SpecError(at.src, f"planners[{k}]", unknown_planner(p, PLANNERS))
         if p in planners[:k]:
-            raise SpecError(src, f"planners[{k}]", f"planner {quote(p)} is listed twice")
+            raise SpecError(at.src, f"planners[{k}]", f"planner {quote(p)} is listed twice")
+    return tuple(planners)
 
-    seeds: tuple[int, ...] | None = None
-    if "seeds" in data:
-        raw = data["seeds"]
-        if not isinstance(raw, list) or not raw or not all(_is_int(s) for s in raw):
-            raise bad("seeds", raw)
-        if len(set(raw)) != len(raw):
-            raise SpecError(src, "seeds", f"has duplicates: {quote(raw)}")
-        seeds = tuple(int(s) for s in raw)
 
-    cost = data.get("cost")
-    if cost is not None and cost not in ("unit", "octile"):
-        raise bad("cost", cost)
-    corner_cutting = data.get("corner_cutting")
-    if corner_cutting is not None and not isinstance(corner_cutting, bool):
-        raise bad("corner_cutting", corner_cutting)
-    connectivity: tuple[int, ...] | None = None
-    if "connectivity" in data:
-        raw = data["connectivity"]
-        values = raw if isinstance(raw, list) else [raw]
-        if not values or not all(_is_int(v) and v in (4, 8) for v in values):
-            raise bad("connectivity", raw)
+def _distinct_ints(key: str, ok: Callable[[Any], bool], show: Callable[[Any], str] = quote) -> Any:
+    """A list of distinct integers each ``ok`` (a single one for ``connectivity``), or None if absent."""
+
+    def read(raw: Any, at: _Input) -> tuple[int, ...] | None:
+        if raw is _MISSING:
+            return None
+        values = [raw] if key == "connectivity" and not isinstance(raw, list) else raw
+        if not isinstance(values, list) or not values or not all(_is_int(v) and ok(v) for v in values):
+            raise at.bad(key, raw)
         if len(set(values)) != len(values):
-            raise SpecError(src, "connectivity", f"has duplicates: {raw!r}")
-        connectivity = tuple(int(v) for v in values)
-    ints: dict[str, int | None] = {}
-    for key in ("sensing_radius", "max_steps"):
-        v = data.get(key)
-        if v is not None and (not _is_int(v) or v < 1):
-            raise bad(key, v)
-        ints[key] = v
-    time_limit = data.get("time_limit", DEFAULT_TIME_LIMIT)
-    if (
-        isinstance(time_limit, bool)
-        or not isinstance(time_limit, int | float)
-        or not 0 < time_limit < math.inf
-    ):
-        raise bad("time_limit", time_limit)
-    detail = data.get("detail", DEFAULT_DETAIL)
-    if detail not in DETAILS:
-        raise bad("detail", detail)
+            raise SpecError(at.src, key, f"has duplicates: {show(raw)}")
+        return tuple(int(v) for v in values)
 
-    if "scenarios" not in data:
-        raise SpecError(src, "scenarios", "missing (a list of scenario sources)")
-    raw_sources = data["scenarios"]
-    if not isinstance(raw_sources, list) or not raw_sources:
-        raise SpecError(src, "scenarios", f"must be a non-empty list, got {quote(raw_sources)}")
-    sources = tuple(_source(entry, f"scenarios[{k}]", src, base) for k, entry in enumerate(raw_sources))
+    return read
 
-    return BatchSpec(
-        name=data.get("name") or path.stem,
-        path=path,
-        sources=sources,
-        planners=tuple(planners),
-        seeds=seeds,
-        cost=cost,
-        corner_cutting=corner_cutting,
-        sensing_radius=ints["sensing_radius"],
-        max_steps=ints["max_steps"],
-        connectivity=connectivity,
-        time_limit=float(time_limit),
-        detail=detail,
-        plugins=tuple(plugins),
-        description=data.get("description", ""),
-    )
+
+def _setting(key: str) -> Callable[[Any, _Input], Any]:
+    """A shared run setting, by the rule of ``mrd.settings.RunSettings`` (None if absent)."""
+
+    def read(value: Any, at: _Input) -> Any:
+        if value is _MISSING:
+            return None
+        want = SETTING_FIELDS[key].metadata["type"]
+        if not isinstance(value, want) or (want is int and isinstance(value, bool)):
+            raise at.bad(key, value)
+        if setting_problem(key, value) is not None:
+            raise at.bad(key, value)
+        return value
+
+    return read
+
+
+def _time_limit(value: Any, at: _Input) -> float:
+    value = DEFAULT_TIME_LIMIT if value is _MISSING else value
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < math.inf:
+        raise at.bad("time_limit", value)
+    return float(value)
+
+
+def _detail(value: Any, at: _Input) -> str:
+    value = DEFAULT_DETAIL if value is _MISSING else value
+    if value not in DETAILS:
+        raise at.bad("detail", value)
+    return str(value)
+
+
+def _scenarios(raw: Any, at: _Input) -> tuple[Source, ...]:
+    if raw is _MISSING:
+        raise SpecError(at.src, "scenarios", "missing (a list of scenario sources)")
+    if not isinstance(raw, list) or not raw:
+        raise SpecError(at.src, "scenarios", f"must be a non-empty list, got {quote(raw)}")
+    return tuple(_source(entry, f"scenarios[{k}]", at.src, at.base) for k, entry in enumerate(raw))
+
+
+_READERS: dict[str, tuple[str, Callable[[Any, _Input], Any]]] = {
+    "name": ("name", _text("name")),
+    "description": ("description", _text("description")),
+    "plugins": ("plugins", _plugins),
+    "planners": ("planners", _planners),
+    "seeds": ("seeds", _distinct_ints("seeds", lambda v: True)),
+    **{k: (k, _setting(k)) for k in ("cost", "corner_cutting")},
+    "connectivity": ("connectivity", _distinct_ints("connectivity", lambda v: v in CONNECTIVITIES, repr)),
+    **{k: (k, _setting(k)) for k in ("sensing_radius", "max_steps")},
+    "time_limit": ("time_limit", _time_limit),
+    "detail": ("detail", _detail),
+    "scenarios": ("sources", _scenarios),
+}
+"""Each key of a spec: the ``BatchSpec`` field it fills and how its value is read and checked, in the
+order they are checked (plugins before planners: they may define planners)."""
+
+
+def parse_spec(data: dict[str, Any], path: Path) -> BatchSpec:
+    """A BatchSpec from a parsed spec file: every key is checked (in ``_READERS``' order) before any
+    run is planned; the first problem is a SpecError naming the file and the key."""
+    at = _Input(str(path), path.resolve().parent)
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise SpecError(at.src, key, f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
+    values = {name: read(data.get(key, _MISSING), at) for key, (name, read) in _READERS.items()}
+    values["name"] = values["name"] or path.stem
+    values["description"] = values["description"] or ""
+    return BatchSpec(path=path, **values)
 
 
 def _is_int(v: Any) -> bool:

@@ -27,6 +27,7 @@ from mrd.errors import MrdError, quote
 
 if TYPE_CHECKING:  # imported lazily at run time: `mrd --help` should not load pandas and rerun
     import pandas as pd
+    from matplotlib.figure import Figure
 
     from mrd.analysis.deadlocks import Distance
     from mrd.analysis.report import Analysis, Options
@@ -345,6 +346,28 @@ def compare_command(
         typer.echo(compare_text(tables))
 
 
+def _trajectory_figure(path: Path, wh: tuple[int, int], dpi: int) -> Figure:
+    """One run's trajectories over its map (like the paper's Figs. 43-54)."""
+    from mrd.analysis import plot as pl
+    from mrd.analysis.load import RecordingError, load_run
+    from mrd.analysis.metrics import trajectories
+
+    try:
+        run = load_run(path)
+    except RecordingError as exc:
+        raise fail(str(exc)) from None
+    trajs = trajectories(run.steps).get(run.run, [])
+    goals = list(zip(run.robots["goal_x"].tolist(), run.robots["goal_y"].tolist(), strict=True))
+    i = run.info
+    title = (
+        f"{i['scenario']} · {i['planner']} · seed {i['seed']}\n"
+        f"{i['status']} after {i['steps']} steps, {i['robots']} robots"
+    )
+    return pl.trajectory_figure(
+        run.truth, trajs, goals, run.robots["robot_id"].tolist(), run.sensed, title=title, size=wh, dpi=dpi
+    )
+
+
 @app.command("plot")
 def plot_command(
     path: Annotated[Path, typer.Argument(metavar="RUN.rrd|DIR", help="One recording, or a folder of them.")],
@@ -385,8 +408,6 @@ def plot_command(
 ) -> None:
     """Draw a run's trajectories (like the paper's Figs. 43-54) or a metric across runs."""
     from mrd.analysis import plot as pl
-    from mrd.analysis.load import RecordingError, load_run
-    from mrd.analysis.metrics import trajectories
 
     if not path.exists():
         raise fail(f"{path}: no such file or directory")
@@ -394,28 +415,7 @@ def plot_command(
         raise fail(f"unknown metric {quote(metric)}; choose from {', '.join(pl.METRIC_CHOICES)}")
     try:
         if path.is_file() and metric is None:
-            wh = _parse_size(size) if size else pl.DEFAULT_SIZE
-            try:
-                run = load_run(path)
-            except RecordingError as exc:
-                raise fail(str(exc)) from None
-            trajs = trajectories(run.steps).get(run.run, [])
-            goals = list(zip(run.robots["goal_x"].tolist(), run.robots["goal_y"].tolist(), strict=True))
-            i = run.info
-            title = (
-                f"{i['scenario']} · {i['planner']} · seed {i['seed']}\n"
-                f"{i['status']} after {i['steps']} steps, {i['robots']} robots"
-            )
-            fig = pl.trajectory_figure(
-                run.truth,
-                trajs,
-                goals,
-                run.robots["robot_id"].tolist(),
-                run.sensed,
-                title=title,
-                size=wh,
-                dpi=dpi,
-            )
+            fig = _trajectory_figure(path, _parse_size(size) if size else pl.DEFAULT_SIZE, dpi)
         else:
             wh = _parse_size(size) if size else (900, 600)
             analysis = _run_analysis([path])

@@ -24,50 +24,39 @@ SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://[^\s/]+(:\d+)?/?"
 """What ``--scheduler`` accepts: a Dask address (checked before anything runs or connects)."""
 
 
-@app.command("batch")
-def batch_command(
-    spec: Annotated[str, typer.Argument(help="A batch spec .toml file, or a built-in batch name (paper).")],
-    out: Annotated[
-        Path,
-        typer.Option(
-            "--out", "-o", metavar="DIR", help="Output folder: runs/<id>.rrd and results/<id>.parquet."
-        ),
-    ],
-    workers: Annotated[
-        int | None,
-        typer.Option(
-            "--workers", "-j", min=1, metavar="N", help="Worker processes (default: number of CPUs)."
-        ),
-    ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            "--scheduler",
-            metavar="ADDRESS",
-            help="Run on a Dask cluster: tls://HOST:PORT, or tcp://127.0.0.1:PORT on this machine "
-            "(needs mrd\\[cluster]; docs/batch.md).",
-        ),
-    ] = None,
-    insecure: Annotated[
-        bool,
-        typer.Option(
-            "--insecure",
-            help="Allow plain tcp:// to a scheduler on another machine (unauthenticated: whoever can reach "
-            "it can run code on the workers).",
-        ),
-    ] = False,
-    retry_failed: Annotated[
-        bool, typer.Option("--retry-failed", help="Run again the runs whose last result is not ok.")
-    ] = False,
-    dry_run: Annotated[
-        bool, typer.Option("--dry-run", help="Validate the spec, count the runs, run nothing.")
-    ] = False,
-) -> None:
-    """Run every scenario x planner x seed of a batch spec; resumable (finished runs are skipped)."""
-    from mrd.batch.plan import plan_runs
-    from mrd.batch.runner import run_batch
-    from mrd.batch.spec import load_spec
+SpecArgument = Annotated[
+    str, typer.Argument(help="A batch spec .toml file, or a built-in batch name (paper).")
+]
+OutOption = Annotated[
+    Path,
+    typer.Option("--out", "-o", metavar="DIR", help="Output folder: runs/<id>.rrd and results/<id>.parquet."),
+]
+WorkersOption = Annotated[
+    int | None,
+    typer.Option("--workers", "-j", min=1, metavar="N", help="Worker processes (default: number of CPUs)."),
+]
+SchedulerOption = Annotated[
+    str | None,
+    typer.Option("--scheduler", metavar="ADDRESS",
+                 help="Run on a Dask cluster: tls://HOST:PORT, or tcp://127.0.0.1:PORT on this machine "
+                 "(needs mrd\\[cluster]; docs/batch.md)."),
+]  # fmt: skip
+InsecureOption = Annotated[
+    bool,
+    typer.Option("--insecure",
+                 help="Allow plain tcp:// to a scheduler on another machine (unauthenticated: whoever can "
+                 "reach it can run code on the workers)."),
+]  # fmt: skip
+RetryOption = Annotated[
+    bool, typer.Option("--retry-failed", help="Run again the runs whose last result is not ok.")
+]
+DryRunOption = Annotated[
+    bool, typer.Option("--dry-run", help="Validate the spec, count the runs, run nothing.")
+]
 
+
+def _check_where(workers: int | None, scheduler: str | None, insecure: bool) -> None:
+    """Where the runs go: refuses contradictory options, and warns about an unsafe scheduler."""
     if workers is not None and workers < 1:
         raise fail(f"--workers must be at least 1, got {workers}")
     if workers is not None and scheduler:
@@ -85,6 +74,88 @@ def batch_command(
             raise fail(str(exc)) from None
         if warning:
             typer.echo(warning, err=True)
+
+
+class _Progress:
+    """What a batch shows while it runs: a bar on a terminal, else a plain line now and then; a line for
+    each failed run. ``on_start`` and ``on_row`` are ``run_batch``'s callbacks."""
+
+    def __init__(self, name: str, where: str | None, workers: int | None) -> None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self.name, self.where, self.workers = name, where, workers
+        # soft_wrap: a long failed-run line stays one line in a log or a pipe (rich wraps at 80 columns)
+        self.console = console = Console(stderr=True, soft_wrap=True)
+        self.bar = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("ok {task.fields[ok]} · failed {task.fields[failed]}"),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+            console=console,
+            transient=False,
+            disable=not console.is_terminal,
+        )
+        self.task: Any = None
+        self.ok = self.failed = self.todo = 0
+        self.t0 = self.last = 0.0
+
+    def on_start(self, total: int, todo: int) -> None:
+        done = total - todo
+        n_workers = min(self.workers or os.cpu_count() or 1, todo)
+        pool = self.where or f"{n_workers} worker" + ("s" if n_workers > 1 else "")
+        on = f" on {pool}" if todo else ""
+        self.console.print(f"{self.name}: {total} runs, {done} already done, {todo} to run{on}")
+        self.task = self.bar.add_task(self.name, total=todo, ok=0, failed=0)
+        self.todo, self.t0 = todo, time.monotonic()
+        self.last = self.t0
+
+    def on_row(self, row: dict[str, Any]) -> None:
+        if row["status"] == "ok":
+            self.ok += 1
+        else:
+            from rich.markup import escape
+
+            self.failed += 1
+            what = f"{row['scenario']} {row['planner']} seed {row['seed']} ({row['run_id']})"
+            text = escape(one_line(f"{what}: {row.get('error') or ''}"))
+            self.console.print(f"[red]{row['status']}[/red] {text}", markup=True, highlight=False)
+        self.bar.update(self.task, advance=1, ok=self.ok, failed=self.failed)
+        if not self.console.is_terminal:  # nohup, CI, a pipe: no bar, so a plain line now and then
+            now, finished = time.monotonic(), self.ok + self.failed
+            if now - self.last >= PLAIN_PROGRESS_SECONDS or finished == self.todo:
+                self.last = now
+                counts = f"ok {self.ok}, failed {self.failed}"
+                line = f"progress: {finished}/{self.todo} runs ({counts}), {now - self.t0:.0f} s"
+                self.console.print(line, highlight=False)
+
+
+@app.command("batch")
+def batch_command(
+    spec: SpecArgument,
+    out: OutOption,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    insecure: InsecureOption = False,
+    retry_failed: RetryOption = False,
+    dry_run: DryRunOption = False,
+) -> None:
+    """Run every scenario x planner x seed of a batch spec; resumable (finished runs are skipped)."""
+    from mrd.batch.plan import plan_runs
+    from mrd.batch.runner import run_batch
+    from mrd.batch.spec import load_spec
+
+    _check_where(workers, scheduler, insecure)
     try:
         bs = load_spec(spec)
         plan = plan_runs(bs, out)
@@ -93,80 +164,16 @@ def batch_command(
     if out.exists() and not out.is_dir():
         raise fail(f"--out {out}: exists and is not a folder")
     if dry_run:
-        typer.echo(
-            f"{bs.name}: {len(plan.tasks)} runs ({len(bs.planners)} planners"
-            + (f", {plan.duplicates} duplicates dropped" if plan.duplicates else "")
-            + ")"
-        )
+        dropped = f", {plan.duplicates} duplicates dropped" if plan.duplicates else ""
+        typer.echo(f"{bs.name}: {len(plan.tasks)} runs ({len(bs.planners)} planners{dropped})")
         return
-
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    # soft_wrap: a long failed-run line stays one line in a log or a pipe (rich wraps at 80 columns there)
-    console = Console(stderr=True, soft_wrap=True)
-    progress = Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("ok {task.fields[ok]} · failed {task.fields[failed]}"),
-        TimeElapsedColumn(),
-        TextColumn("eta"),
-        TimeRemainingColumn(),
-        console=console,
-        transient=False,
-        disable=not console.is_terminal,
-    )
-    state: dict[str, Any] = {"task": None, "ok": 0, "failed": 0, "todo": 0, "t0": 0.0, "last": 0.0}
-
-    def on_start(total: int, todo: int) -> None:
-        done = total - todo
-        n_workers = min(workers or os.cpu_count() or 1, todo)
-        where = f" on {scheduler or f'{n_workers} worker' + ('s' if n_workers > 1 else '')}" if todo else ""
-        console.print(f"{bs.name}: {total} runs, {done} already done, {todo} to run{where}")
-        state["task"] = progress.add_task(bs.name, total=todo, ok=0, failed=0)
-        state["todo"], state["t0"] = todo, time.monotonic()
-        state["last"] = state["t0"]
-
-    def on_row(row: dict[str, Any]) -> None:
-        key = "ok" if row["status"] == "ok" else "failed"
-        state[key] += 1
-        if row["status"] != "ok":
-            from rich.markup import escape
-
-            what = f"{row['scenario']} {row['planner']} seed {row['seed']} ({row['run_id']})"
-            text = escape(one_line(f"{what}: {row.get('error') or ''}"))
-            console.print(f"[red]{row['status']}[/red] {text}", markup=True, highlight=False)
-        progress.update(state["task"], advance=1, ok=state["ok"], failed=state["failed"])
-        if not console.is_terminal:  # nohup, CI, a pipe: no bar, so a plain line now and then
-            now, finished = time.monotonic(), state["ok"] + state["failed"]
-            if now - state["last"] >= PLAIN_PROGRESS_SECONDS or finished == state["todo"]:
-                state["last"] = now
-                counts = f"ok {state['ok']}, failed {state['failed']}"
-                elapsed = now - state["t0"]
-                line = f"progress: {finished}/{state['todo']} runs ({counts}), {elapsed:.0f} s"
-                console.print(line, highlight=False)
-
+    shown = _Progress(bs.name, scheduler, workers)
     try:
-        with progress:
+        with shown.bar:
             report = run_batch(
-                bs,
-                out,
-                workers=workers,
-                scheduler=scheduler,
-                retry_failed=retry_failed,
-                on_start=on_start,
-                on_row=on_row,
-                plan=plan,
-                insecure=insecure,
-            )
+                bs, out, workers=workers, scheduler=scheduler, retry_failed=retry_failed,
+                on_start=shown.on_start, on_row=shown.on_row, plan=plan, insecure=insecure,
+            )  # fmt: skip
     except MrdError as exc:
         raise fail(str(exc)) from None
     except OSError as exc:  # the output folder cannot be written (permissions, a full disk...)

@@ -2,37 +2,73 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
+import contextlib
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from mrd.errors import MrdError, quote
-from mrd.scenario import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, Scenario, setting_overrides, with_settings
+from mrd.scenario import Scenario
 from mrd.scenario_files import list_scenarios, load_scenario
+from mrd.settings import (
+    COSTS,
+    RECORDING_DETAILS,
+    SETTING_FIELDS,
+    setting_problem,
+    unknown_planner,
+)
 
 
-class Cost(StrEnum):
-    """Diagonal move cost: 1 (``unit``, MovingAI's MAPF rule) or sqrt(2) (``octile``)."""
+def setting_check(name: str) -> Any:
+    """A typer callback that checks an option's value by the rule of run setting ``name``."""
 
-    unit = "unit"
-    octile = "octile"
+    def check(value: Any) -> Any:
+        why = None if value is None else setting_problem(name, value)
+        if why is not None:
+            raise typer.BadParameter(why)
+        return value
+
+    return check
 
 
-class Detail(StrEnum):
-    """What a recording keeps (docs/recording-schema.md)."""
+def _choice(values: tuple[str, ...]) -> Any:
+    """A typer callback that accepts one of ``values`` (plain strings, not an Enum: one vocabulary)."""
 
-    summary = "summary"
-    standard = "standard"
-    full = "full"
+    def check(value: str | None) -> str | None:
+        if value is not None and value not in values:
+            raise typer.BadParameter(f"must be one of {', '.join(values)}; not {quote(value)}")
+        return value
+
+    return check
+
+
+def _setting_help(name: str, default_note: str) -> str:
+    return f"{SETTING_FIELDS[name].metadata['help']} Overrides the scenario's ({default_note})."
+
+
+def connectivity_option(value: int | None) -> int | None:
+    """Checks a ``--connectivity`` value by the run settings' rule (click has no integer choice)."""
+    checked: int | None = setting_check("connectivity")(value)
+    return checked
+
+
+def planner_names() -> list[str]:
+    """Every planner name: mrd's own, the ``mrd.planners`` entry points and the ``MRD_PLANNER_PLUGINS``
+    modules (a plugin that cannot be imported is left out here; running it names the error)."""
+    from mrd.plugins import load_all
+    from mrd.simulate import PLANNERS
+
+    with contextlib.suppress(MrdError):
+        load_all()
+    return sorted(PLANNERS)
 
 
 # ---- options shared by run and record (declared once) -----------------------------------------------
 PlannerOption = Annotated[
     str,
-    typer.Option("--planner", metavar="NAME", help="mrdstar, mrdstar-paper, mrdstar-no-escape, naive, "
-                 "pymapf-pibt, pymapf-pp, pymapf-lacam, or a plugin's (docs/batch.md, Planner plugins)."),
+    typer.Option("--planner", metavar="NAME",
+                 help=f"One of: {', '.join(planner_names())} (plugins: docs/batch.md, Planner plugins)."),
 ]  # fmt: skip
 MapOption = Annotated[Path | None, typer.Option("--map", metavar="FILE.map", help="MovingAI .map file.")]
 ScenOption = Annotated[Path | None, typer.Option("--scen", metavar="FILE.scen", help="MovingAI .scen file.")]
@@ -40,35 +76,33 @@ AgentsOption = Annotated[
     int | None, typer.Option("--agents", min=1, metavar="N", help="Robots from the first N rows of --scen.")
 ]
 CostOption = Annotated[
-    Cost | None, typer.Option("--cost", help="Overrides the scenario's (MovingAI default: unit).")
-]
+    str | None,
+    typer.Option("--cost", metavar="|".join(COSTS), callback=setting_check("cost"),
+                 help=_setting_help("cost", "MovingAI default: unit")),
+]  # fmt: skip
 CornerOption = Annotated[
     bool | None,
     typer.Option("--corner-cutting/--no-corner-cutting",
-                 help="Allow cutting corners; overrides the scenario's (MovingAI default: no)."),
+                 help=_setting_help("corner_cutting", "MovingAI default: no")),
 ]  # fmt: skip
 SensingOption = Annotated[
     int | None,
-    typer.Option("--sensing-radius", min=0, metavar="R",
-                 help="Sensing window radius (3 = the paper's 7x7); overrides the scenario's (default 3)."),
+    typer.Option("--sensing-radius", min=0, metavar="R", help=_setting_help("sensing_radius", "default 3")),
 ]  # fmt: skip
-def connectivity_option(value: int | None) -> int | None:
-    """Checks a ``--connectivity`` value (click has no integer choice)."""
-    if value is not None and value not in (4, 8):
-        raise typer.BadParameter(f"must be 4 or 8, got {value}")
-    return value
-
-
 ConnectivityOption = Annotated[
     int | None,
     typer.Option("--connectivity", metavar="4|8", callback=connectivity_option,
-                 help="4: moves N, E, S, W only; 8: also the diagonals. Overrides the scenario's "
-                 "(MovingAI default: 8)."),
+                 help=_setting_help("connectivity", "MovingAI default: 8")),
 ]  # fmt: skip
 StepsOption = Annotated[
     int | None,
-    typer.Option("--max-steps", min=1, metavar="N",
-                 help="Step limit; overrides the scenario's (MovingAI default: 500)."),
+    typer.Option("--max-steps", min=1, metavar="N", help=_setting_help("max_steps", "MovingAI default: 500")),
+]  # fmt: skip
+DetailOption = Annotated[
+    str,
+    typer.Option("--detail", metavar="|".join(RECORDING_DETAILS),
+                 callback=_choice(RECORDING_DETAILS),
+                 help="What to keep (docs/recording-schema.md)."),
 ]  # fmt: skip
 
 MaxMemoryOption = Annotated[
@@ -132,53 +166,39 @@ def check_planner(name: str) -> None:
 
     load_all()
     if name not in PLANNERS:
-        raise MrdError(f"unknown planner {quote(name)} (choose from: {', '.join(sorted(PLANNERS))})")
+        raise MrdError(unknown_planner(name, PLANNERS))
 
 
-def with_overrides(
-    sc: Scenario,
+def settings_given(
     cost: str | None = None,
     corner_cutting: bool | None = None,
     sensing_radius: int | None = None,
     max_steps: int | None = None,
     connectivity: int | None = None,
-) -> Scenario:
+) -> dict[str, Any]:
+    """The run settings given on the command line (None: not given), as ``RunSettings`` keywords."""
+    return {"cost": cost, "corner_cutting": corner_cutting, "sensing_radius": sensing_radius,
+            "max_steps": max_steps, "connectivity": connectivity}  # fmt: skip
+
+
+def with_overrides(sc: Scenario, given: dict[str, Any]) -> Scenario:
     """The scenario with the settings given on the command line replaced (validated again)."""
-    plain_cost = None if cost is None else str(cost)  # a Cost enum member -> its plain value
-    overrides = setting_overrides(plain_cost, corner_cutting, sensing_radius, max_steps, connectivity)
-    return with_settings(sc, overrides)
+    return sc.with_settings(**given)
 
 
 def movingai_from_options(
-    map_path: Path | None,
-    scen_path: Path | None,
-    agents: int | None,
-    cost: str | None = None,
-    corner_cutting: bool | None = None,
-    sensing_radius: int | None = None,
-    max_steps: int | None = None,
-    connectivity: int | None = None,
+    map_path: Path | None, scen_path: Path | None, agents: int | None, given: dict[str, Any]
 ) -> Scenario | None:
     """The MovingAI scenario named by --map/--scen/--agents, None if none of them is given.
 
-    Defaults for MovingAI input: unit cost, no corner cutting (the benchmark's rule), 8-connectivity,
-    sensing radius 3, 500 steps.
+    Settings not given are ``RunSettings``' defaults: unit cost, no corner cutting (the benchmark's
+    rule), 8-connectivity, sensing radius 3, 500 steps.
     """
     from mrd.scenario_files import movingai_scenario
 
-    given = [x is not None for x in (map_path, scen_path, agents)]
-    if not any(given):
+    given_inputs = [x is not None for x in (map_path, scen_path, agents)]
+    if not any(given_inputs):
         return None
-    if not all(given):
+    if not all(given_inputs) or map_path is None or scen_path is None or agents is None:
         raise MrdError("MovingAI input needs all of --map, --scen and --agents")
-    assert map_path is not None and scen_path is not None and agents is not None  # narrowed above
-    return movingai_scenario(
-        map_path,
-        scen_path,
-        agents,
-        cost=str(cost) if cost else "unit",
-        corner_cutting=bool(corner_cutting),
-        sensing_radius=DEFAULT_SENSING_RADIUS if sensing_radius is None else sensing_radius,
-        max_steps=DEFAULT_MAX_STEPS if max_steps is None else max_steps,
-        connectivity=8 if connectivity is None else connectivity,
-    )
+    return movingai_scenario(map_path, scen_path, agents, **{k: v for k, v in given.items() if v is not None})

@@ -30,12 +30,13 @@ import typer
 
 from mrd.ascii_map import parse_ascii
 from mrd.cli import app
-from mrd.cli.common import Cost, connectivity_option
+from mrd.cli.common import connectivity_option, setting_check
 from mrd.dstar_lite import DStarLite
 from mrd.errors import MrdError, NoPathError, quote
 from mrd.grid import Cell, Grid
 from mrd.moves import MoveModel
 from mrd.movingai import ScenRow, parse_map, read_scen, read_text
+from mrd.settings import RunSettings
 
 PROGRESS_MIN_ROWS = 20
 """Below this many scen rows the run is over before a progress bar would help."""
@@ -120,9 +121,11 @@ def path_command(
     rows: Annotated[
         int | None, typer.Option("--rows", min=1, metavar="N", help="With --scen: only the first N rows.")
     ] = None,
-    cost: Annotated[Cost, typer.Option("--cost", help="Diagonal cost 1 (unit) or sqrt(2) (octile).")] = (
-        Cost.unit
-    ),
+    cost: Annotated[
+        str,
+        typer.Option("--cost", metavar="unit|octile", callback=setting_check("cost"),
+                     help="Diagonal cost 1 (unit) or sqrt(2) (octile)."),
+    ] = "unit",
     corner_cutting: Annotated[
         bool,
         typer.Option(
@@ -147,7 +150,8 @@ def path_command(
 
     A .scen file's optimal lengths assume --cost octile --no-corner-cutting.
     """
-    model = MoveModel(cost.value, corner_cutting, connectivity=4 if connectivity == 4 else 8)
+    settings = RunSettings().overridden(cost=cost, corner_cutting=corner_cutting, connectivity=connectivity)
+    model = settings.model
     if scen is not None:
         if start is not None or goal is not None:
             raise MrdError("give either --scen or --start/--goal, not both")

@@ -19,7 +19,7 @@ import tempfile
 import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -31,7 +31,7 @@ from mrd.cli.common import (
     ConnectivityOption,
     CornerOption,
     CostOption,
-    Detail,
+    DetailOption,
     MapOption,
     MaxMemoryOption,
     PlannerOption,
@@ -44,6 +44,7 @@ from mrd.cli.common import (
     movingai_from_options,
     outcome_line,
     scenarios_from_names,
+    settings_given,
     with_overrides,
 )
 from mrd.errors import MrdError
@@ -71,6 +72,55 @@ def _record_one(sc: Scenario, out: Path, planner: str, detail: str) -> RunEnd:
     return record_run(events, RerunRecorder(out, detail=detail))
 
 
+def _jobs(
+    names: list[str], map_path: Path | None, scen_path: Path | None, agents: int | None,
+    given: dict[str, Any], allow_outside: bool,
+) -> tuple[list[Scenario], bool]:
+    """The scenarios to record, and whether they go into a folder (several, or a pattern)."""
+    sc = movingai_from_options(map_path, scen_path, agents, given)
+    if sc is not None:
+        if names:
+            raise MrdError("give either scenario names or --map/--scen/--agents, not both")
+        return [sc], False
+    names = names or [DEFAULT_SCENARIO]
+    jobs = scenarios_from_names(names, allow_outside or None)
+    folder_mode = len(jobs) > 1 or any(is_pattern(n) for n in names)
+    return [with_overrides(j, given) for j in jobs], folder_mode
+
+
+def _record_folder(jobs: list[Scenario], targets: list[Path], planner: str, detail: str, written: list[Path],
+                   current: list[Scenario]) -> None:
+    """Record every job into its target with a progress bar on a terminal; ``written`` and ``current``
+    (the job being recorded) are kept up to date for the messages of an interruption or an error."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)  # the bar on stderr, and only on a terminal: stdout stays plain text
+    with Progress(
+        TextColumn("[bold]recording[/bold]"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.description}"),
+        console=console,
+        disable=not console.is_terminal,
+    ) as progress:
+        task = progress.add_task("", total=len(jobs))
+        statuses: dict[str, int] = {}
+        for job, target in zip(jobs, targets, strict=True):
+            current[:] = [job]
+            progress.update(task, description=job.name)
+            end = _record_one(job, target, planner, detail)
+            written.append(target)
+            statuses[end.status] = statuses.get(end.status, 0) + 1
+            progress.advance(task)
+        progress.update(task, description="done")
+    folder = targets[0].parent
+    typer.echo(f"{planner}: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
+    typer.echo(f"wrote {len(written)} recordings to {folder}/")
+    typer.echo(f"open one with: mrd view {targets[0]} (or rerun {folder}/*.rrd)")
+
+
 @app.command("record")
 def record_command(
     scenarios: Annotated[
@@ -93,9 +143,7 @@ def record_command(
         ),
     ] = None,
     planner: PlannerOption = "mrdstar",
-    detail: Annotated[Detail, typer.Option("--detail", help="What to keep (docs/recording-schema.md).")] = (
-        Detail.standard
-    ),
+    detail: DetailOption = "standard",
     map_path: MapOption = None,
     scen_path: ScenOption = None,
     agents: AgentsOption = None,
@@ -108,73 +156,34 @@ def record_command(
     allow_outside: AllowOutsideOption = False,
 ) -> None:
     """Run scenarios and record every step into Rerun .rrd files (open them with `mrd view FILE`)."""
-    names = list(scenarios or [])
     written: list[Path] = []
-    current: Scenario | None = None
+    current: list[Scenario] = []  # the job being recorded, if any
     folder_mode = False
     try:
         check_planner(planner)
-        sc = movingai_from_options(
-            map_path, scen_path, agents, cost, corner_cutting, sensing_radius, max_steps, connectivity
-        )
-        if sc is not None:
-            if names:
-                raise MrdError("give either scenario names or --map/--scen/--agents, not both")
-            jobs = [sc]
-        else:
-            names = names or [DEFAULT_SCENARIO]
-            jobs = scenarios_from_names(names, allow_outside or None)
-            folder_mode = len(jobs) > 1 or any(is_pattern(n) for n in names)
-            settings = (cost, corner_cutting, sensing_radius, max_steps, connectivity)
-            jobs = [with_overrides(j, *settings) for j in jobs]
+        given = settings_given(cost, corner_cutting, sensing_radius, max_steps, connectivity)
+        jobs, folder_mode = _jobs(list(scenarios or []), map_path, scen_path, agents, given, allow_outside)
         check_memory(jobs, max_memory)
         targets = _targets([j.name for j in jobs], output, folder_mode)
-        if not folder_mode:
-            current = jobs[0]
-            end = _record_one(current, targets[0], planner, detail)
-            written.append(targets[0])
-            typer.echo(
-                outcome_line(current.name, planner, end.status, end.steps, sum(end.reached), len(end.reached))
-            )
-            typer.echo(f"wrote {targets[0]}")
-            typer.echo(f"open it with: mrd view {targets[0]} (or rerun {targets[0]})")
+        if folder_mode:
+            _record_folder(jobs, targets, planner, detail, written, current)
             return
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        console = Console(stderr=True)  # the bar on stderr, and only on a terminal: stdout stays plain text
-        with Progress(
-            TextColumn("[bold]recording[/bold]"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.description}"),
-            console=console,
-            disable=not console.is_terminal,
-        ) as progress:
-            task = progress.add_task("", total=len(jobs))
-            statuses: dict[str, int] = {}
-            for job, target in zip(jobs, targets, strict=True):
-                current = job
-                progress.update(task, description=job.name)
-                end = _record_one(job, target, planner, detail)
-                written.append(target)
-                statuses[end.status] = statuses.get(end.status, 0) + 1
-                progress.advance(task)
-            progress.update(task, description="done")
-        folder = targets[0].parent
-        typer.echo(f"{planner}: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
-        typer.echo(f"wrote {len(written)} recordings to {folder}/")
-        typer.echo(f"open one with: mrd view {targets[0]} (or rerun {folder}/*.rrd)")
+        current[:] = [jobs[0]]
+        end = _record_one(jobs[0], targets[0], planner, detail)
+        written.append(targets[0])
+        reached = sum(end.reached)
+        typer.echo(outcome_line(jobs[0].name, planner, end.status, end.steps, reached, len(end.reached)))
+        typer.echo(f"wrote {targets[0]}")
+        typer.echo(f"open it with: mrd view {targets[0]} (or rerun {targets[0]})")
     except KeyboardInterrupt:
         message = "interrupted: no recording written"
-        if written and current is not None:
-            message += f" for {current.name}; {len(written)} finished recordings kept"
+        if written and current:
+            message += f" for {current[0].name}; {len(written)} finished recordings kept"
         typer.echo(message, err=True)
         raise typer.Exit(130) from None
     except MrdError as exc:
-        where = f"{current.name}: " if folder_mode and current is not None else ""
-        tail = "; no recording written" if current is not None else ""
+        where = f"{current[0].name}: " if folder_mode and current else ""
+        tail = "; no recording written" if current else ""
         raise fail(f"{where}{exc}{tail}") from None
     except OSError as exc:
         raise fail(f"cannot write the recording: {exc}") from None

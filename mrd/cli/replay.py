@@ -20,7 +20,7 @@ import numpy as np
 import typer
 
 from mrd.cli import app
-from mrd.cli.common import ConnectivityOption, Detail, outcome_line
+from mrd.cli.common import ConnectivityOption, DetailOption, outcome_line
 from mrd.errors import MrdError
 from mrd.grid import Cell
 from mrd.inputs import read_input_text
@@ -199,9 +199,7 @@ def replay_command(
         str | None,
         typer.Option("--name", metavar="NAME", help="The planner name to record (default replay-<format>)."),
     ] = None,
-    detail: Annotated[Detail, typer.Option("--detail", help="What to keep (docs/recording-schema.md).")] = (
-        Detail.standard
-    ),
+    detail: DetailOption = "standard",
 ) -> None:
     """Record another solver's plan as an mrd run (analyse, plot and view it like any run)."""
     from mrd.batch.frames import RunCollector
@@ -221,8 +219,8 @@ def replay_command(
     planner = name or f"replay-{plan.format}"
     replayer = PathReplayer(sc, paths, extra=replay_extra(plan, plan_file))
     collector = RunCollector()
-    events = collector.observe(iter_planner(sc, replayer, planner, plans=records_plans(detail.value)))
-    end = record_run(events, RerunRecorder(target, detail=detail.value))
+    events = collector.observe(iter_planner(sc, replayer, planner, plans=records_plans(detail)))
+    end = record_run(events, RerunRecorder(target, detail=detail))
     trajs = [list(t) for t in zip(*collector.positions, strict=True)]
     report = validate(trajs, sc.obstacles(), sc.model)
     typer.echo(outcome_line(sc.name, planner, end.status, end.steps, sum(end.reached), len(end.reached)))

@@ -26,6 +26,7 @@ from mrd.cli.common import (
     movingai_from_options,
     outcome_line,
     scenarios_from_names,
+    settings_given,
     with_overrides,
 )
 from mrd.errors import MrdError, quote
@@ -136,8 +137,8 @@ def run_command(
 ) -> None:
     """Run a scenario with a planner; report trajectories and the validator's findings."""
     check_planner(planner)
-    settings = (cost, corner_cutting, sensing_radius, max_steps, connectivity)
-    sc = movingai_from_options(map_path, scen_path, agents, *settings)
+    given = settings_given(cost, corner_cutting, sensing_radius, max_steps, connectivity)
+    sc = movingai_from_options(map_path, scen_path, agents, given)
     if sc is not None and scenario is not None:
         raise MrdError("give either a SCENARIO or --map/--scen/--agents, not both")
     if sc is None:
@@ -148,7 +149,7 @@ def run_command(
             raise MrdError(
                 f"{quote(scenario)} names {len(found)} scenarios; `mrd run` takes one (try `mrd record`)"
             )
-        sc = with_overrides(found[0], *settings)
+        sc = with_overrides(found[0], given)
     check_memory([sc], max_memory)
     try:
         result = run_within(sc, planner, time_limit)
