@@ -24,6 +24,7 @@ from mrd.schema_types import (
     comp,
     plain,
 )
+from mrd.settings import RECORDING_DETAILS
 
 SCHEMA_VERSION = 2
 """What the writer writes. 2: each robot's disc and heading arrow is its own entity ``/world/robots/<id>``
@@ -89,8 +90,9 @@ def metric_entity(name: str, metric: str) -> str:
 
 # ---------------------------------------------------------------------- the schema as data
 
-DETAILS: tuple[str, ...] = ("summary", "standard", "full")
-"""The detail levels of a recording, least first (``RerunRecorder(detail=...)``, ``mrd record --detail``)."""
+DETAILS: tuple[str, ...] = RECORDING_DETAILS
+"""The detail levels of a recording, least first (``RerunRecorder(detail=...)``, ``mrd record --detail``;
+defined in ``mrd.settings``)."""
 EVERY = DETAILS
 """Written at every detail level."""
 STANDARD = ("standard", "full")

@@ -26,7 +26,7 @@ import uuid
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -37,6 +37,7 @@ from mrd import __version__, schema, tempfiles
 from mrd.errors import WriteError
 from mrd.events import PATH_CAP, RunEnd, RunStart, StepRecord
 from mrd.schema_types import Property
+from mrd.settings import RecordingDetail
 
 from .arrow_columns import Columns, ints, strs
 from .blueprint import make_blueprint
@@ -58,7 +59,7 @@ def records_plans(detail: str) -> bool:
     return detail in schema.PATH_ENTITY.levels
 
 
-Detail = Literal["summary", "standard", "full"]
+Detail = RecordingDetail
 DEFAULT_PATH_CAP = PATH_CAP
 """Points kept per planned path: enough to see where a robot heads, bounded on 1000-cell paths."""
 FIELD_CELL_LIMIT = 128 * 128
