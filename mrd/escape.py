@@ -19,6 +19,11 @@ In short:
   outsider stands on. A robot in the way joins the group and the plan is made again; so does a plan
   crossed by a newly sensed obstacle.
 
+The layer is a decision, not an actor: ``EscapeLayer.decide`` reads the robots through an ``EscapeView``
+and returns an ``EscapeDecision`` (the group's next cells, what it sensed, its events, the robots it
+stops) that ``MRDStarLite.decide`` applies; the two things it needs done to a robot while it searches
+(sense where it stands; drop its AUVs and replan) are the planner's named methods, passed in the view.
+
 Why it ends: an escape ends with its whole group at its goals, and between escapes MR-D* Lite never
 moves a robot that is at its goal, so every escape leaves at least one more robot (its trigger) at its
 goal than before: at most N escapes. A robot outside escapes gets closer every ``stall_steps`` steps or
@@ -35,13 +40,12 @@ from itertools import pairwise
 
 import numpy as np
 
-from mrd.escape_plans import lower_bound, refine, sequential_plan
+from mrd.escape_plans import lower_bound, map_parts, refine, sequential_plan, side_by_side
+from mrd.escape_view import EscapeDecision, EscapeView
 from mrd.events import EscapeEvent
 from mrd.grid import OBSTACLE, Cell
 from mrd.lacam import Config, JointGraph, JointPlanFailed, JointPlanner
-from mrd.moves import MoveModel
-from mrd.planner import ACTIVE, AT_GOAL, STOPPED
-from mrd.robot import RobotAgent
+from mrd.planner import ACTIVE, STOPPED, RobotStatus
 from mrd.scenario import Scenario
 
 STALL_STEPS = 8
@@ -92,15 +96,15 @@ class _Unsolvable(Exception):
 
 
 class EscapeLayer:
-    """The escape state of one run; ``MRDStarLite`` calls it at the start and end of every step."""
+    """The escape state of one run: ``MRDStarLite`` asks ``decide`` at the start of every step,
+    ``note_distance`` in each UpdatePath and ``after_apply`` when the robots have moved."""
 
-    def __init__(self, robots: Sequence[RobotAgent], scenario: Scenario, stall_steps: int = STALL_STEPS):
+    def __init__(self, scenario: Scenario, stall_steps: int = STALL_STEPS):
         if stall_steps < 1:
             raise ValueError(f"stall_steps must be at least 1, not {stall_steps}")
-        self.robots = robots
         self.scenario = scenario
         self.stall_steps = stall_steps
-        n = len(robots)
+        n = len(scenario.robots)
         self.best = [math.inf] * n
         self.stall = [0] * n
         self.moved = [False] * n
@@ -112,10 +116,20 @@ class EscapeLayer:
         self._discovered: dict[int, tuple[Cell, ...]] = {}
         """Cells the group's robots discovered this step (they sense as they move)."""
         self._w = scenario.width
+        self._v: EscapeView
+        """The robots as seen in this step's ``decide``."""
+        self._status: list[RobotStatus] = []
+        """Their statuses, with this step's decisions (robots stopped) applied."""
+        self._stopped: list[int] = []
 
     # ---- bookkeeping -----------------------------------------------------------------------------
     def in_group(self, i: int) -> bool:
         return self.escape is not None and i in self.escape.group
+
+    @property
+    def group(self) -> tuple[int, ...]:
+        """The robots the running escape moves (none when there is none)."""
+        return () if self.escape is None else self.escape.group
 
     def note_distance(self, i: int, distance: float, discovered: bool) -> None:
         """Robot i's AUV-free distance to its goal at the start of its UpdatePath this step."""
@@ -134,63 +148,58 @@ class EscapeLayer:
         return c[1] * self._w + c[0]
 
     # ---- the step ----------------------------------------------------------------------------------
-    def prepare(self, step: int, events: list[EscapeEvent]) -> dict[int, tuple[Cell, ...]]:
-        """Before MR-D* Lite: keep, repair or start an escape and fix the group's next cells.
-
-        Returns the cells the group's robots discovered (they sense as they move)."""
+    def decide(self, step: int, view: EscapeView) -> EscapeDecision:
+        """Before MR-D* Lite: keep, repair or start an escape, and the group's next cells."""
+        self._v = view
+        self._status = list(view.status)
+        self._stopped = []
         self._discovered = {}
         self._left = STEP_BUDGET
+        events: list[EscapeEvent] = []
         esc = self.escape
         if esc is not None:
             self._sense(esc.group)
             self._repair(step, esc, events)
         stalled = [
-            i for i, r in enumerate(self.robots)
-            if r.status == ACTIVE and not self.in_group(i) and self.stall[i] >= self.stall_steps
+            i for i, s in enumerate(self._status)
+            if s == ACTIVE and not self.in_group(i) and self.stall[i] >= self.stall_steps
         ]  # fmt: skip
         if stalled:
             self._start(step, stalled, events)
+        forced: dict[int, Cell] = {}
         esc = self.escape
         if esc is not None:
             nxt = esc.plan[esc.k + 1]
-            for m, i in enumerate(esc.group):
-                self.robots[i].forced = self._cell(nxt[m])
+            forced = {i: self._cell(nxt[m]) for m, i in enumerate(esc.group)}
             if esc.k + 2 == len(esc.plan):
                 events.append(
                     EscapeEvent(
                         step, "done", -1, "at goals", (), esc.group, len(esc.plan) - 1, esc.bound, esc.method
                     )
                 )
-        return self._discovered
+        return EscapeDecision(forced, self._discovered, tuple(events), tuple(self._stopped))
 
     def _sense(self, group: Sequence[int]) -> None:
         """Group robots look around where they stand before anything is planned for them: a robot parked
         since its start has never sensed, and the joint plan must not lead it into a hidden obstacle."""
         for i in group:
-            found = self.robots[i].sense(self.scenario.truth, self.scenario.sensing_radius)
+            found = self._v.sense(i)
             if found:
                 self._discovered[i] = self._discovered.get(i, ()) + found
 
-    def after_apply(self, before: Sequence[Cell]) -> None:
-        """After the robots moved: advance the plan, end a finished escape, keep statuses right."""
-        for i, r in enumerate(self.robots):
-            if r.pos != before[i]:
+    def after_apply(self, before: Sequence[Cell], after: Sequence[Cell]) -> None:
+        """After the robots moved (``before`` -> ``after``): advance the plan, end a finished escape."""
+        for i, (a, b) in enumerate(zip(before, after, strict=True)):
+            if a != b:
                 self.moved[i] = True
-            if r.forced is not None and not self.in_group(i):
-                r.forced = None  # a guard hold lasts one step
         esc = self.escape
         if esc is None:
             return
         esc.k += 1
-        finished = esc.k + 1 == len(esc.plan)
-        for i in esc.group:
-            r = self.robots[i]
-            r.status = AT_GOAL if r.pos == r.goal else ACTIVE
-            if finished:
-                r.forced = None
+        if esc.k + 1 == len(esc.plan):
+            for i in esc.group:
                 self.stall[i] = 0
                 self.best[i] = math.inf
-        if finished:
             self.escape = None
 
     # ---- starting, repairing, failing ---------------------------------------------------------------
@@ -221,7 +230,7 @@ class EscapeLayer:
             self._fail(step, sorted(seeds), stalled, exc, events, cancel=not apart)
             return
         if running is not None and apart:
-            esc = _merged(running, esc)
+            esc = self._merged(running, esc)
         self.escape = esc
         events.append(
             EscapeEvent(
@@ -231,20 +240,28 @@ class EscapeLayer:
         for i in stalled:
             self.stall[i] = 0
 
+    @staticmethod
+    def _merged(running: _Escape, new: _Escape) -> _Escape:
+        """Two escapes in different parts of the map as one: the rest of ``running`` beside ``new``."""
+        group, plan = side_by_side(running.group, running.plan[running.k :], new.group, new.plan)
+        method = running.method if running.method == new.method else f"{running.method}+{new.method}"
+        return _Escape(group, plan, 0, max(running.bound - running.k, new.bound), method)
+
     def _label(self, i: int) -> int:
         """The connected component of the known map (hidden obstacles counted free) robot i is in."""
         labels = self._components
         if labels is None:
-            labels = self._components = _components(self.scenario.truth == OBSTACLE, self.scenario.model)
-        x, y = self.robots[i].pos
+            labels = self._components = map_parts(self.scenario.truth == OBSTACLE, self.scenario.model)
+        x, y = self._v.pos[i]
         return int(labels[y, x])
 
     def _repair(self, step: int, esc: _Escape, events: list[EscapeEvent]) -> None:
         """Replan when an outsider stands on the next cells, a known obstacle lies on the rest of the
         plan, or the group is not where the plan says (a guard hold)."""
         group = set(esc.group)
-        occupant = {r.pos: r.index for r in self.robots}
-        now = tuple(self._id(self.robots[i].pos) for i in esc.group)
+        pos = self._v.pos
+        occupant = {c: k for k, c in enumerate(pos)}
+        now = tuple(self._id(pos[i]) for i in esc.group)
         blockers = sorted(
             {
                 occupant[c]
@@ -258,7 +275,7 @@ class EscapeLayer:
             return
         cause = "blocked" if blockers else ("discovered" if blocked_by_wall else "off plan")
         trigger = blockers[0] if blockers else -1
-        seeds = group | {b for b in blockers if self.robots[b].status != STOPPED}
+        seeds = group | {b for b in blockers if self._status[b] != STOPPED}
         try:
             new = self._plan(seeds, {})
         except _Unsolvable as exc:
@@ -292,11 +309,8 @@ class EscapeLayer:
         return False
 
     def _cancel(self) -> None:
-        if self.escape is not None:
-            for i in self.escape.group:
-                r = self.robots[i]
-                r.forced = None
-                r.status = AT_GOAL if r.pos == r.goal else ACTIVE
+        """The running escape ends here; its robots go on with MR-D* Lite (their statuses already follow
+        their cells: ``MRDStarLite.apply`` keeps the group's so after every move)."""
         self.escape = None
 
     def _fail(
@@ -326,22 +340,20 @@ class EscapeLayer:
         if cancel:
             self._cancel()
         for i in exc.group:
-            r = self.robots[i]
-            r.forced = None
-            r.status = AT_GOAL if r.pos == r.goal else STOPPED
+            if self._v.pos[i] != self._v.goal[i]:  # (the others are at their goals: status at_goal)
+                self._status[i] = STOPPED
+                self._stopped.append(i)
         events.append(EscapeEvent(step, "failed", trigger, f"unsolvable: {exc}", (), exc.group, 0))
 
     # ---- the wait-for graph ---------------------------------------------------------------------------
     def _waits_for(self, i: int) -> tuple[int, ...]:
         """Robots that robot i waits for: sources of its AUVs, and robots on its AUV-free path.
 
-        Clears i's AUVs to find that path: i is about to join a group, which plans without them."""
-        r = self.robots[i]
-        sources = {a.source for a in r.temp.values()}
-        r.clear_temp()
-        r.dstar.update()
-        occupant = {o.pos: o.index for o in self.robots if o.index != i}
-        on_path = {occupant[c] for c in r.dstar.path(r.heading, PATH_LOOKAHEAD) if c in occupant}
+        Asks the planner to release i (drop its AUVs and replan) to find that path: i is about to join a
+        group, which plans without them."""
+        sources, path = self._v.release(i, PATH_LOOKAHEAD)
+        occupant = {c: k for k, c in enumerate(self._v.pos) if k != i}
+        on_path = {occupant[c] for c in path if c in occupant}
         return tuple(sorted(sources | on_path))
 
     def _chain(self, trigger: int, deps: dict[int, tuple[int, ...]]) -> tuple[tuple[int, ...], str]:
@@ -350,30 +362,29 @@ class EscapeLayer:
         while True:
             cur = chain[-1]
             if cur not in deps:
-                r = self.robots[cur]
-                deps[cur] = self._waits_for(cur) if r.status == ACTIVE else ()
+                deps[cur] = self._waits_for(cur) if self._status[cur] == ACTIVE else ()
             nxt = deps[cur]
             if not nxt:
                 break
             chain.append(nxt[0])
             if nxt[0] in chain[:-1]:
                 return tuple(chain), "cycle"
-        if len(chain) > 1 and self.robots[chain[-1]].status != ACTIVE:
+        if len(chain) > 1 and self._status[chain[-1]] != ACTIVE:
             return tuple(chain), "parked"
         return tuple(chain), ("livelock" if self.moved[trigger] else "wait")
 
     def _closure(self, seeds: set[int], deps: dict[int, tuple[int, ...]]) -> set[int]:
         group = set(seeds)
         frontier = sorted(seeds)
+        pos, status = self._v.pos, self._status
         for _ in range(GROUP_DEPTH):
             nxt: set[int] = set()
             for i in frontier:
-                r = self.robots[i]
                 if i not in deps:
-                    deps[i] = self._waits_for(i) if r.status == ACTIVE else ()
-                near = {o.index for o in self.robots if _chebyshev(o.pos, r.pos) == 1}
+                    deps[i] = self._waits_for(i) if status[i] == ACTIVE else ()
+                near = {k for k, c in enumerate(pos) if _chebyshev(c, pos[i]) == 1}
                 nxt.update(j for j in (*deps[i], *near) if j not in group)
-            nxt = {j for j in nxt if self.robots[j].status != STOPPED}
+            nxt = {j for j in nxt if status[j] != STOPPED}
             group |= nxt
             frontier = sorted(nxt)
         return group
@@ -387,7 +398,8 @@ class EscapeLayer:
         search of that whole group that exhausts its space, or a robot that cannot reach its goal,
         proves that no joint plan exists (``_Unsolvable``)."""
         parts = {self._label(i) for i in seeds}
-        movable = {r.index for r in self.robots if r.status != STOPPED and self._label(r.index) in parts}
+        pos = self._v.pos
+        movable = {k for k, s in enumerate(self._status) if s != STOPPED and self._label(k) in parts}
         group = self._closure(seeds, deps) & movable
         radius = 2
         scale = 2 ** min(self.failures, MAX_BACKOFF)
@@ -404,15 +416,15 @@ class EscapeLayer:
                         raise _Unsolvable(str(exc), members) from exc
                     raise
             group |= {
-                o.index for o in self.robots
-                if o.index in movable and any(_chebyshev(o.pos, self.robots[i].pos) <= radius for i in group)
+                k for k, c in enumerate(pos)
+                if k in movable and any(_chebyshev(c, pos[i]) <= radius for i in group)
             }  # fmt: skip
             radius *= 2
 
     def _walls(self, group: Sequence[int]) -> np.ndarray:
         walls = np.zeros((self.scenario.height, self.scenario.width), dtype=bool)
         for i in group:
-            walls |= self.robots[i].belief == OBSTACLE
+            walls |= self._v.belief(i) == OBSTACLE
         return walls
 
     def _joint(self, group: tuple[int, ...], budget: int) -> _Escape:
@@ -422,12 +434,13 @@ class EscapeLayer:
         self._sense(group)
         occupied = np.zeros((self.scenario.height, self.scenario.width), dtype=bool)
         inside = set(group)
-        for r in self.robots:
-            if r.index not in inside:
-                occupied[r.pos[1], r.pos[0]] = True
+        pos = self._v.pos
+        for k, (x, y) in enumerate(pos):
+            if k not in inside:
+                occupied[y, x] = True
         graph = JointGraph.build(self._walls(group), occupied, self.scenario.model)
-        starts = tuple(self._id(self.robots[i].pos) for i in group)
-        goals = tuple(self._id(self.robots[i].goal) for i in group)
+        starts = tuple(self._id(pos[i]) for i in group)
+        goals = tuple(self._id(self._v.goal[i]) for i in group)
         planner = JointPlanner(graph, starts, goals)
         budget = min(budget, self._left)
         failure: JointPlanFailed | None = None
@@ -452,50 +465,6 @@ class EscapeLayer:
         if best is None:
             raise failure if failure is not None else JointPlanFailed("no plan", "budget")
         return _Escape(group, best, 0, bound, method)
-
-
-def _merged(running: _Escape, new: _Escape) -> _Escape:
-    """Two escapes in different parts of the map as one: the rest of ``running`` beside ``new`` (each
-    waits at its end for the other). They cannot meet, so the joint plan is legal."""
-    rest = running.plan[running.k :]
-    group = tuple(sorted(running.group + new.group))
-    where = {i: (0, m) for m, i in enumerate(running.group)} | {i: (1, m) for m, i in enumerate(new.group)}
-    plans = (rest, new.plan)
-    steps = max(len(rest), len(new.plan))
-    plan = [
-        tuple(plans[w][min(t, len(plans[w]) - 1)][m] for w, m in (where[i] for i in group))
-        for t in range(steps)
-    ]
-    method = running.method if running.method == new.method else f"{running.method}+{new.method}"
-    return _Escape(group, plan, 0, max(running.bound - running.k, new.bound), method)
-
-
-def _components(blocked: np.ndarray, model: MoveModel) -> np.ndarray:
-    """Connected components ``[y, x]`` of the free cells under the move model (-1 on obstacles).
-
-    Without corner cutting a diagonal move needs both orthogonal cells free, so it joins nothing the
-    straight moves do not: components are 4-connected then, 8-connected with corner cutting."""
-    h, w = blocked.shape
-    labels = np.full((h, w), -1, dtype=np.int64)
-    steps = [(0, -1), (1, 0), (0, 1), (-1, 0)]
-    if model.connectivity == 8 and model.corner_cutting:
-        steps += [(1, -1), (1, 1), (-1, 1), (-1, -1)]
-    free = ~blocked
-    label = 0
-    for y0, x0 in zip(*np.nonzero(free), strict=True):
-        if labels[y0, x0] >= 0:
-            continue
-        labels[y0, x0] = label
-        stack = [(int(x0), int(y0))]
-        while stack:
-            x, y = stack.pop()
-            for dx, dy in steps:
-                nx, ny = x + dx, y + dy
-                if 0 <= nx < w and 0 <= ny < h and free[ny, nx] and labels[ny, nx] < 0:
-                    labels[ny, nx] = label
-                    stack.append((nx, ny))
-        label += 1
-    return labels
 
 
 def _chebyshev(a: Cell, b: Cell) -> int:

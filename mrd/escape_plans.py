@@ -22,7 +22,10 @@ from bisect import bisect_left, bisect_right
 from collections import deque
 from collections.abc import Sequence
 
+import numpy as np
+
 from mrd.lacam import Config, JointGraph
+from mrd.moves import MoveModel
 
 Plan = list[Config]
 
@@ -310,3 +313,47 @@ def sequential_plan(
 def _others(routes: dict[int, set[int]], i: int) -> set[int]:
     """The cells on the routes of the unfinished robots other than i."""
     return set().union(*(r for j, r in routes.items() if j != i))
+
+
+def side_by_side(
+    group_a: tuple[int, ...], plan_a: Plan, group_b: tuple[int, ...], plan_b: Plan
+) -> tuple[tuple[int, ...], Plan]:
+    """Two plans of disjoint groups in different parts of the map as one plan of their union (robots in
+    index order; each group waits at its end for the other). They cannot meet, so the plan is legal."""
+    group = tuple(sorted(group_a + group_b))
+    where = {i: (0, m) for m, i in enumerate(group_a)} | {i: (1, m) for m, i in enumerate(group_b)}
+    plans = (plan_a, plan_b)
+    steps = max(len(plan_a), len(plan_b))
+    plan = [
+        tuple(plans[w][min(t, len(plans[w]) - 1)][m] for w, m in (where[i] for i in group))
+        for t in range(steps)
+    ]
+    return group, plan
+
+
+def map_parts(blocked: np.ndarray, model: MoveModel) -> np.ndarray:
+    """Connected components ``[y, x]`` of the free cells under the move model (-1 on obstacles).
+
+    Without corner cutting a diagonal move needs both orthogonal cells free, so it joins nothing the
+    straight moves do not: components are 4-connected then, 8-connected with corner cutting."""
+    h, w = blocked.shape
+    labels = np.full((h, w), -1, dtype=np.int64)
+    steps = [(0, -1), (1, 0), (0, 1), (-1, 0)]
+    if model.connectivity == 8 and model.corner_cutting:
+        steps += [(1, -1), (1, 1), (-1, 1), (-1, -1)]
+    free = ~blocked
+    label = 0
+    for y0, x0 in zip(*np.nonzero(free), strict=True):
+        if labels[y0, x0] >= 0:
+            continue
+        labels[y0, x0] = label
+        stack = [(int(x0), int(y0))]
+        while stack:
+            x, y = stack.pop()
+            for dx, dy in steps:
+                nx, ny = x + dx, y + dy
+                if 0 <= nx < w and 0 <= ny < h and free[ny, nx] and labels[ny, nx] < 0:
+                    labels[ny, nx] = label
+                    stack.append((nx, ny))
+        label += 1
+    return labels

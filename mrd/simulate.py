@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from mrd.errors import MrdError
 from mrd.events import Event, RunEnd, RunStart, RunStatus, StepRecord
 from mrd.grid import Cell
-from mrd.mrdstar import MRDStarLite
+from mrd.mrdstar import VARIANTS, variant_factory
 from mrd.naive import NaivePlanner
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, PlannerFactory
 from mrd.scenario import Scenario
@@ -32,17 +32,8 @@ def _peer(name: str) -> PlannerFactory:
 
 
 PLANNERS: dict[str, PlannerFactory] = {
-    "mrdstar": lambda sc, capture: MRDStarLite(sc, capture_fields=capture),
-    "mrdstar-paper": lambda sc, capture: MRDStarLite(
-        sc,
-        capture_fields=capture,
-        avoid_crossings=False,
-        parked_as_obstacles=False,
-        recheck=False,
-        escape=False,
-    ),
-    # mrdstar with its escape layer switched off (docs/decisions.md): the paper's rules + 3 extensions
-    "mrdstar-no-escape": lambda sc, capture: MRDStarLite(sc, capture_fields=capture, escape=False),
+    # MR-D* Lite's named variants (mrd.mrdstar.VARIANTS): mrdstar, mrdstar-paper, mrdstar-no-escape
+    **{v.name: variant_factory(v) for v in VARIANTS},
     "naive": lambda sc, capture: NaivePlanner(sc, capture_fields=capture),
     # Peers from the optional extra `peers` (docs/peers.md), imported when first built.
     "pymapf-pibt": _peer("pymapf-pibt"),
