@@ -201,21 +201,85 @@ def sequential_plan(
     Breadth-first searches in direction order throughout. Gives up (None) after ``max_steps`` steps, or
     when the searches have expanded ``max_work`` cells: incomplete, but cheap, and it solves corridor
     swaps with bays that LaCAM finds only very long plans for."""
-    n = len(starts)
-    pos = list(starts)
-    plan: Plan = [tuple(pos)]
-    work = [0]
-    nbrs = graph.neighbours
+    return _Sequential(graph, starts, goals, max_work).run(max_steps)
 
-    def bfs(src: int, blocked: set[int], goal: int = -1, avoid: set[int] | None = None) -> list[int] | None:
+
+class _Sequential:
+    """One ``sequential_plan``: where the robots stand, the plan so far and the work spent."""
+
+    def __init__(self, graph: JointGraph, starts: Config, goals: Config, max_work: int) -> None:
+        self.n = len(starts)
+        self.pos = list(starts)
+        self.goals = goals
+        self.plan: Plan = [tuple(self.pos)]
+        self.work = 0
+        """Cells the breadth-first searches expanded so far."""
+        self.max_work = max_work
+        self.nbrs = graph.neighbours
+
+    def run(self, max_steps: int) -> Plan | None:
+        """Rounds (see ``sequential_plan``) until every robot is home or the bounds are reached."""
+        pos, goals = self.pos, self.goals
+        while True:
+            pending = [i for i in range(self.n) if pos[i] != goals[i]]
+            if not pending:
+                return self.plan
+            if len(self.plan) > max_steps or self.work > self.max_work:
+                return None
+            routes: dict[int, set[int]] = {}
+            for i in pending:
+                r = self.bfs(pos[i], set(), goals[i])
+                if r is None:
+                    return None
+                routes[i] = set(r)
+            if self.walk_free(pending, routes):
+                continue
+            if not self.bring_forward(pending, routes):
+                return None
+
+    def walk_free(self, pending: list[int], routes: dict[int, set[int]]) -> bool:
+        """Round (1): robots whose goals are on no other unfinished route walk home; did any?"""
+        progress = False
+        for i in pending:
+            if self.goals[i] in _others(routes, i):
+                continue
+            path = self.bfs(self.pos[i], self.occupied(i), self.goals[i])
+            if path is not None:
+                self.walk(i, path)
+                progress = True
+        return progress
+
+    def bring_forward(self, pending: list[int], routes: dict[int, set[int]]) -> bool:
+        """Round (2): the first robot that can be brought forward (to its goal or a waiting cell) goes."""
+        pos = self.pos
+        for i in pending:
+            others = _others(routes, i)
+            target = self.goals[i]
+            if target in others:
+                if pos[i] not in others:
+                    continue  # already waiting off everyone's route
+                wait = self.bfs(self.goals[i], set(), avoid=others | self.occupied(i))
+                if wait is None or wait[-1] == pos[i]:
+                    continue
+                target = wait[-1]
+            if self.go(i, target):
+                return True
+        return False
+
+    def bfs(
+        self, src: int, blocked: set[int], goal: int = -1, avoid: set[int] | None = None
+    ) -> list[int] | None:
         """Shortest path from src round ``blocked`` to ``goal``, or (with ``avoid``) to the nearest cell
         not in ``avoid``."""
+        nbrs = self.nbrs
         prev = {src: src}
         frontier = deque([src])
+        work = 0
         while frontier:
             s = frontier.popleft()
-            work[0] += 1
+            work += 1
             if s == goal if avoid is None else s not in avoid:
+                self.work += work
                 path = [s]
                 while path[-1] != src:
                     path.append(prev[path[-1]])
@@ -224,90 +288,54 @@ def sequential_plan(
                 if t not in prev and t not in blocked:
                     prev[t] = s
                     frontier.append(t)
+        self.work += work
         return None
 
-    def walk(i: int, path: list[int]) -> None:
+    def walk(self, i: int, path: list[int]) -> None:
+        pos = self.pos
         for c in path[1:]:
             pos[i] = c
-            plan.append(tuple(pos))
+            self.plan.append(tuple(pos))
 
-    def occupied(but: int) -> set[int]:
-        return {pos[j] for j in range(n) if j != but}
+    def occupied(self, but: int) -> set[int]:
+        return {self.pos[j] for j in range(self.n) if j != but}
 
-    def clear(j: int, forbidden: set[int], fixed: set[int], depth: int) -> bool:
+    def clear(self, j: int, forbidden: set[int], fixed: set[int], depth: int) -> bool:
         """Move robot j to the nearest cell off ``forbidden``, the robots of ``fixed`` standing still."""
-        if depth > n or work[0] > max_work:
+        if depth > self.n or self.work > self.max_work:
             return False
-        path = bfs(pos[j], {pos[k] for k in fixed}, avoid=forbidden)
+        path = self.bfs(self.pos[j], {self.pos[k] for k in fixed}, avoid=forbidden)
         if path is None:
             return False
         on = set(path)
-        if not make_way(j, path, forbidden, fixed, depth + 1):
+        if not self.make_way(j, path, forbidden, fixed, depth + 1):
             return False
-        if on & occupied(j):
+        if on & self.occupied(j):
             return False
-        walk(j, path)
+        self.walk(j, path)
         return True
 
-    def make_way(mover: int, path: list[int], forbidden: set[int], fixed: set[int], depth: int) -> bool:
+    def make_way(self, mover: int, path: list[int], forbidden: set[int], fixed: set[int], depth: int) -> bool:
         """Clear the other robots standing on ``path`` off it, the farthest along first (ties: index),
         each kept off ``forbidden`` and the path, ``fixed`` and the mover standing still."""
+        pos = self.pos
         on = set(path)
         ahead = sorted(
-            (k for k in range(n) if k != mover and pos[k] in on), key=lambda k: (-path.index(pos[k]), k)
+            (k for k in range(self.n) if k != mover and pos[k] in on), key=lambda k: (-path.index(pos[k]), k)
         )
-        return all(pos[k] not in on or clear(k, forbidden | on, fixed | {mover}, depth) for k in ahead)
+        return all(pos[k] not in on or self.clear(k, forbidden | on, fixed | {mover}, depth) for k in ahead)
 
-    def go(i: int, target: int) -> bool:
-        route = bfs(pos[i], set(), target)
+    def go(self, i: int, target: int) -> bool:
+        route = self.bfs(self.pos[i], set(), target)
         if route is None:
             return False
-        if not make_way(i, route, set(), set(), 1):
+        if not self.make_way(i, route, set(), set(), 1):
             return False
-        path = bfs(pos[i], occupied(i), target)
+        path = self.bfs(self.pos[i], self.occupied(i), target)
         if path is None:
             return False
-        walk(i, path)
+        self.walk(i, path)
         return True
-
-    while True:
-        pending = [i for i in range(n) if pos[i] != goals[i]]
-        if not pending:
-            return plan
-        if len(plan) > max_steps or work[0] > max_work:
-            return None
-        routes: dict[int, set[int]] = {}
-        for i in pending:
-            r = bfs(pos[i], set(), goals[i])
-            if r is None:
-                return None
-            routes[i] = set(r)
-
-        progress = False
-        for i in pending:
-            if goals[i] in _others(routes, i):
-                continue
-            path = bfs(pos[i], occupied(i), goals[i])
-            if path is not None:
-                walk(i, path)
-                progress = True
-        if progress:
-            continue
-        for i in pending:
-            others = _others(routes, i)
-            target = goals[i]
-            if target in others:
-                if pos[i] not in others:
-                    continue  # already waiting off everyone's route
-                wait = bfs(goals[i], set(), avoid=others | occupied(i))
-                if wait is None or wait[-1] == pos[i]:
-                    continue
-                target = wait[-1]
-            if go(i, target):
-                progress = True
-                break
-        if not progress:
-            return None
 
 
 def _others(routes: dict[int, set[int]], i: int) -> set[int]:
