@@ -144,21 +144,23 @@ class MRDStarLite(GridPlanner):
         super().__init__(scenario, capture_fields)
         for r in self.robots:
             r.keep_plans = True  # among exact ties, keep the previous plan (section 3.4)
-        self.variant = replace(variant, **changes) if changes else variant
-        self.name = self.variant.name
-        v = self.variant
+        self.variant = v = replace(variant, **changes) if changes else variant
+        self.name = v.name
         self.escaper = EscapeLayer(scenario, v.escape_after) if v.escape else None
 
     @property
     def templates(self) -> TemplateSet:
+        """The variant's AUV templates."""
         return self.variant.templates
 
     @property
     def recheck(self) -> bool:
+        """Whether the variant re-checks (extension 2)."""
         return self.variant.recheck
 
     @property
     def avoid_crossings(self) -> bool:
+        """Whether the variant avoids crossings (extension 3)."""
         return self.variant.avoid_crossings
 
     def run_extra(self) -> dict[str, str]:
@@ -166,6 +168,7 @@ class MRDStarLite(GridPlanner):
 
     # ---- Fig. 40, lines 61-63: one step --------------------------------------------------------------
     def decide(self, step: int) -> StepRecord:
+        """The escape decision, then UpdatePath for every planning robot, then the guard."""
         robots = self.robots
         escape = self._escape_decision(step)  # extension 4: the escape group's next cells, fixed first
         reports: dict[int, StepReport] = {i: (found, 0.0, 0) for i, found in escape.discovered.items()}

@@ -42,8 +42,8 @@ class RobotAgent:
         self._memo_key: tuple[object, ...] | None = None
         self._memo: tuple[Cell, Heading] | None = None
         self.forced: Cell | None = None
-        """Set by mrdstar's escape layer: the next cell is decided for this robot (its own D* Lite plan
-        and AUVs are not used this step)."""
+        """Set by ``MRDStarLite`` from its escape layer's decision (or its guard's hold): the next cell is
+        decided for this robot (its own D* Lite plan and AUVs are not used this step)."""
         self._w, self._h = scenario.width, scenario.height
 
     # ---- sensing -------------------------------------------------------------------------------
