@@ -10,7 +10,8 @@ import pytest
 
 MRD = Path(__file__).resolve().parents[1] / "mrd"
 CORE = [
-    "auv", "conflicts", "dstar_fast", "dstar_kernel", "dstar_lite", "escape", "events", "grid", "lacam",
+    "auv", "conflicts", "dstar_fast", "dstar_kernel", "dstar_lite", "escape", "escape_plans", "escape_view",
+    "events", "grid", "lacam",
     "moves", "mrdstar", "naive", "plan_formats", "planner", "planner_base", "replay", "robot", "scenario",
     "schema", "schema_types", "simulate", "validate",
 ]  # fmt: skip
