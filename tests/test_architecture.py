@@ -13,7 +13,7 @@ CORE = [
     "auv", "conflicts", "dstar_fast", "dstar_kernel", "dstar_lite", "escape", "escape_plans", "escape_view",
     "events", "grid", "lacam",
     "moves", "mrdstar", "naive", "plan_formats", "planner", "planner_base", "replay", "robot", "scenario",
-    "schema", "schema_types", "simulate", "validate",
+    "schema", "schema_types", "settings", "simulate", "validate",
 ]  # fmt: skip
 FORBIDDEN = ("rerun", "rerun_bindings", "pandas", "pyarrow", "typer", "rich", "matplotlib", "mrd.recorders",
              "mrd.analysis", "mrd.cli", "mrd.batch", "mrd.scenario_files", "mrd.movingai", "mrd.inputs",
