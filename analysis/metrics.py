@@ -30,7 +30,7 @@ from mrd.analysis import names as n
 
 from mrd.events import CONFLICT_KINDS
 from mrd.grid import Cell
-from mrd.moves import SQRT2, MoveModel
+from mrd.moves import MoveModel
 from mrd.validate import COLLISION_KINDS, VIOLATION_KINDS, validate
 
 MapTable = Mapping[str, npt.NDArray[np.uint8]]
@@ -214,11 +214,11 @@ def _distance_field_cached(
     free = np.zeros((height + 2, pw), dtype=bool)
     free[1:-1, 1:-1] = ~blocked
     ok = free.ravel().tolist()
-    corner = not corner_cutting  # a diagonal move needs both cells beside it free
-    moves = [(1, 1.0, 0, 0), (-1, 1.0, 0, 0), (pw, 1.0, 0, 0), (-pw, 1.0, 0, 0)]
-    if connectivity == 8:
-        for dx, dy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            moves.append((dx + dy * pw, SQRT2, dx if corner else 0, dy * pw if corner else 0))
+    # the move model's table (octile lengths); Dijkstra's result does not depend on the order of the moves
+    model = MoveModel("octile", corner_cutting, connectivity=8 if connectivity == 8 else 4)
+    table = model.table(pw)
+    cols = (table.offsets.tolist(), table.lengths.tolist(), table.corner_a.tolist(), table.corner_b.tolist())
+    moves = list(zip(*cols, strict=True))
     d = [math.inf] * len(ok)
     start = (gy + 1) * pw + gx + 1
     d[start] = 0.0

@@ -7,6 +7,7 @@ one of them; the adjacency rule (line 44) is separate and may hold as well.
 
 from __future__ import annotations
 
+from mrd import validate
 from mrd.events import ConflictKind
 from mrd.grid import Cell
 
@@ -75,10 +76,7 @@ def crossing(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> bool:
     """Two diagonal moves through the same 2x2 square along opposite diagonals.
 
     Not one of the paper's types (its collision model is vertex-only, section 2.2), but point robots
-    moving at the same speed meet in the middle of the square; mrd's validator counts it as a collision.
+    moving at the same speed meet in the middle of the square; mrd's validator counts it as a collision
+    (this is its rule, ``mrd.validate.crossing``).
     """
-    if not (diagonal(hi_c, hi_n) and diagonal(lo_c, lo_n)):
-        return False
-    return (hi_c == (lo_n[0], lo_c[1]) and hi_n == (lo_c[0], lo_n[1])) or (
-        hi_c == (lo_c[0], lo_n[1]) and hi_n == (lo_n[0], lo_c[1])
-    )
+    return validate.crossing(hi_c, hi_n, lo_c, lo_n)

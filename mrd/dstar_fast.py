@@ -1,7 +1,8 @@
-"""``FastDStarLite``: ``mrd.dstar_lite.DStarLite`` with its search state in numpy arrays and its loops
-compiled (``mrd.dstar_kernel``, numba). Same API, same results: the reference class stays the oracle.
+"""The compiled D* Lite backend (``KernelBackend``: numpy arrays, loops in ``mrd.dstar_kernel``, numba),
+``FastDStarLite`` (the ``DStarLite`` façade on it) and ``make_dstar``, the one factory for a robot's search.
+Same API, same results: the reference backend (``mrd.dstar_lite.PythonBackend``) stays the oracle.
 
-``make_dstar`` picks it unless numba cannot be imported or ``MRD_KERNEL=python`` is set (then the
+``make_dstar`` picks the kernel unless numba cannot be imported or ``MRD_KERNEL=python`` is set (then the
 reference runs). The first call in a process compiles the kernel, or loads it from numba's on-disk cache
 (``__pycache__`` beside the module) in well under a second.
 """
@@ -11,12 +12,12 @@ from __future__ import annotations
 import functools
 import math
 import os
-from typing import Any
+from collections.abc import Collection
 
 import numpy as np
 import numpy.typing as npt
 
-from mrd.dstar_lite import HEAP_SLACK, DStarLite
+from mrd.dstar_lite import DStarBackend, DStarLite, Layout, Which
 from mrd.grid import Cell
 from mrd.moves import Heading, MoveModel, TieBreak
 
@@ -60,143 +61,107 @@ def warm_up() -> None:
     d.update()
 
 
-class FastDStarLite(DStarLite):
-    """``DStarLite`` on numpy arrays with compiled loops; every public method behaves identically."""
+class KernelBackend:
+    """The ``DStarBackend`` on numpy arrays, its loops compiled (``mrd.dstar_kernel``).
+
+    The heap is a fixed array: it is compacted when it holds 2 entries per cell plus the slack; the
+    capacity leaves room for every live entry (at most one per cell) and one push after any compaction.
+    """
 
     def __init__(
-        self, blocked: npt.ArrayLike, start: Cell, goal: Cell, model: MoveModel | None = None,
-        tie_break: TieBreak | None = None, heap_slack: int = HEAP_SLACK,
+        self, layout: Layout, mask: npt.NDArray[np.bool_], start: int, goal: int, tie_break: TieBreak,
+        heap_slack: int,
     ) -> None:  # fmt: skip
         if _k is None:  # pragma: no cover
             raise RuntimeError("the compiled D* Lite kernel needs numba")
-        super().__init__(blocked, start, goal, model, tie_break, heap_slack)
-        n = len(self._g)
-        # the reference constructor leaves g = rhs = inf everywhere but rhs(goal) = 0, and the goal queued
-        self._ga: IntArray = np.full(n, _k.INF, dtype=np.int64)
-        self._ra: IntArray = np.full(n, _k.INF, dtype=np.int64)
-        self._ra[self._goal] = 0
-        self._qk1a: IntArray = np.zeros(n, dtype=np.int64)
-        self._qk2a: IntArray = np.zeros(n, dtype=np.int64)
-        self._inqa = np.zeros(n, dtype=np.uint8)
-        # compact when the heap holds 2 entries per cell plus the slack; the capacity leaves room for every
-        # live entry (at most one per cell) and one push after any compaction
+        self.layout, self.tie_break = layout, tie_break
+        n = layout.size
+        table = layout.model.table(layout.wp)
+        self.flags = np.frombuffer(layout.padded(mask), dtype=np.uint8).copy()
+        self.graph = _k.Graph(
+            self.flags, table.offsets, table.costs, table.corner_a, table.corner_b, table.dirs
+        )
+        self.values = _k.Values(np.full(n, _k.INF, dtype=np.int64), np.full(n, _k.INF, dtype=np.int64))
         compact_at = max(0, 2 * n + heap_slack)
         cap = max(compact_at, n + 1)
-        self._hk1: IntArray = np.zeros(cap, dtype=np.int64)
-        self._hk2: IntArray = np.zeros(cap, dtype=np.int64)
-        self._hs: IntArray = np.zeros(cap, dtype=np.int64)
-        self._meta: IntArray = np.array([0, 0, 0, compact_at], dtype=np.int64)  # see dstar_kernel.push
-        self._bl = np.frombuffer(bytes(self._blocked), dtype=np.uint8).copy()
-        self._blocked = self._bl  # type: ignore[assignment]  # the same array: set_blocked writes into it
-        for k1, k2, s in self._heap:  # the goal, pushed by the reference constructor
-            if self._inq[s] and self._qk1[s] == k1 and self._qk2[s] == k2:
-                _k.push(s, int(k1), int(k2), self._hk1, self._hk2, self._hs, self._meta, self._qk1a,
-                        self._qk2a, self._inqa)  # fmt: skip
-        # the reference's lists are not used from here on: empty them so that a missed override fails loudly
-        self._heap, self._g, self._rhs, self._qk1, self._qk2, self._inq = [], [], [], [], [], bytearray()
-        nb = self._nbrs
-        self._dirs = np.array([d for d, _o, _c, _a, _b in nb], dtype=np.int64)
-        self._offs = np.array([o for _d, o, _c, _a, _b in nb], dtype=np.int64)
-        self._costs = np.array([c for _d, _o, c, _a, _b in nb], dtype=np.int64)
-        self._ca = np.array([a for _d, _o, _c, a, _b in nb], dtype=np.int64)
-        self._cb = np.array([b for _d, _o, _c, _a, b in nb], dtype=np.int64)
+        self.queue = _k.Queue(
+            hk1=np.zeros(cap, dtype=np.int64),
+            hk2=np.zeros(cap, dtype=np.int64),
+            hs=np.zeros(cap, dtype=np.int64),
+            meta=np.array([0, 0, 0, compact_at], dtype=np.int64),  # see dstar_kernel.Queue
+            qk1=np.zeros(n, dtype=np.int64),
+            qk2=np.zeros(n, dtype=np.int64),
+            inq=np.zeros(n, dtype=np.uint8),
+        )
+        self.params = np.zeros(_k.N_PARAMS, dtype=np.int64)
+        for index, value in ((_k.P_GOAL, goal), (_k.P_START, start), (_k.P_WP, layout.wp),
+                             (_k.P_HEIGHT, layout.height), (_k.P_HMODE, layout.hmode),
+                             (_k.P_SCALE, layout.scale), (_k.P_DIAG, layout.diag)):  # fmt: skip
+            self.params[index] = value
         self._orders: dict[Heading | None, IntArray] = {}
         self._order_table: IntArray | None = None  # rows: headings 0..7, then None (for the compiled path)
+        self.values.rhs[goal] = 0
+        _k.push(goal, layout.h(start, goal), 0, self.queue)
 
-    # ---- values --------------------------------------------------------------------------------
-    def _value(self, v: int) -> float:
-        return math.inf if v >= _k.INF else v / self._scale
+    def _at(self, start: int, km: int) -> None:
+        self.params[_k.P_START] = start
+        self.params[_k.P_KM] = km
 
-    def g(self, cell: Cell) -> float:
-        return self._value(int(self._ga[self._id(cell)]))
-
-    def rhs(self, cell: Cell) -> float:
-        return self._value(int(self._ra[self._id(cell)]))
-
-    @property
-    def path_cost(self) -> float:
-        return self._value(int(self._ra[self._start])) if self._start != self._goal else 0.0
-
+    # ---- protocol: state ------------------------------------------------------------------------
     @property
     def queue_size(self) -> int:
-        return int(self._meta[1])
+        return int(self.queue.meta[1])
 
     @property
     def compactions(self) -> int:
-        return int(self._meta[2])
+        return int(self.queue.meta[2])
 
-    def _array_field(self, arr: IntArray) -> npt.NDArray[np.float64]:
-        out = np.where(arr >= _k.INF, np.inf, arr / self._scale).reshape(self.height + 2, self._wp)
-        return np.ascontiguousarray(out[1:-1, 1:-1], dtype=np.float64)
-
-    def g_field(self) -> npt.NDArray[np.float64]:
-        return self._array_field(self._ga)
-
-    def rhs_field(self) -> npt.NDArray[np.float64]:
-        return self._array_field(self._ra)
-
-    def _key(self, s: int) -> tuple[float, float]:
-        g, r = int(self._ga[s]), int(self._ra[s])
-        m = g if g < r else r
-        if m >= _k.INF:
-            return (math.inf, math.inf)
-        return (m + self._h(self._start, s) + self._km, m)
-
-    def _top(self) -> tuple[float, float, int] | None:
-        if not _k.top(self._hk1, self._hk2, self._hs, self._meta, self._qk1a, self._qk2a, self._inqa):
-            return None
-        return (int(self._hk1[0]), int(self._hk2[0]), int(self._hs[0]))
-
-    # ---- search --------------------------------------------------------------------------------
-    def _state(self) -> tuple[Any, ...]:
-        return (self._hk1, self._hk2, self._hs, self._meta, self._qk1a, self._qk2a, self._inqa)
-
-    def update(self) -> int:
-        if not self._pending and self._settled:
-            return 0
-        if self._pending:
-            self._km += self._h(self._last, self._start)
-            self._last = self._start
-            pending = np.fromiter(self._pending, dtype=np.int64, count=len(self._pending))
-            self._pending.clear()
-            self.version += 1
-            _k.repair(pending, self._ga, self._ra, self._bl, self._offs, self._costs, self._ca, self._cb,
-                      self._goal, self._start, int(self._km), self._wp, self.height, self._hmode, self._scale,
-                      self._diag, *self._state())  # fmt: skip
-        return self.compute_shortest_path()
-
-    def compute_shortest_path(self) -> int:
-        expanded = int(
-            _k.compute_shortest_path(self._ga, self._ra, self._bl, self._offs, self._costs, self._ca,
-                                     self._cb, self._goal, self._start, int(self._km), self._wp, self._hmode,
-                                     self._scale, self._diag, *self._state())
-        )  # fmt: skip
-        return self._searched(expanded)
-
-    # ---- moving along the plan -----------------------------------------------------------------
-    def _g_internal(self, s: int) -> float:
-        v = int(self._ga[s])
+    def value(self, which: Which, s: int) -> float:
+        v = int((self.values.g if which == "g" else self.values.rhs)[s])
         return math.inf if v >= _k.INF else v
 
-    def _argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
+    def field(self, which: Which) -> npt.NDArray[np.float64]:
+        arr = self.values.g if which == "g" else self.values.rhs
+        return np.where(arr >= _k.INF, np.inf, arr.astype(np.float64))
+
+    def top(self) -> tuple[float, float, int] | None:
+        q = self.queue
+        if not _k.top(q):
+            return None
+        return (int(q.hk1[0]), int(q.hk2[0]), int(q.hs[0]))
+
+    # ---- protocol: search -----------------------------------------------------------------------
+    def repair(self, pending: Collection[int], start: int, km: int) -> None:
+        self._at(start, km)
+        ids = np.fromiter(pending, dtype=np.int64, count=len(pending))
+        _k.repair(ids, self.values, self.graph, self.queue, self.params)
+
+    def compute(self, start: int, km: int) -> int:
+        self._at(start, km)
+        return int(_k.compute_shortest_path(self.values, self.graph, self.queue, self.params))
+
+    def argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
         order = self._orders.get(heading)
         if order is None:
             order = np.asarray(list(self.tie_break.order(heading)), dtype=np.int64)
             self._orders[heading] = order
-        t, d = _k.argmin(s, self._ga, self._bl, self._offs, self._costs, self._ca, self._cb, self._dirs,
-                         order)  # fmt: skip
+        t, d = _k.argmin(s, self.values.g, self.graph, order)
         if t < 0:
             return None
         return int(t), int(d)
 
-    def path(self, heading: Heading | None = None, max_len: int | None = None) -> list[Cell]:
-        if not self.has_path:
-            return []
+    def path(self, s: int, goal: int, heading: Heading | None, limit: int) -> list[int]:
         if self._order_table is None:
             rows = [list(self.tie_break.order(h)) for h in (*range(8), None)]
             self._order_table = np.asarray(rows, dtype=np.int64)
-        limit = max_len if max_len is not None else self.width * self.height + 1
         h = 8 if heading is None else heading % 8
-        ids = _k.path(self._start, self._goal, h, limit, self._ga, self._bl, self._offs, self._costs,
-                      self._ca, self._cb, self._dirs, self._order_table)  # fmt: skip
-        return [self._cell(int(s)) for s in ids]
+        ids = _k.path(s, h, limit, self.values.g, self.graph, self.params, self._order_table)
+        out: list[int] = ids.tolist()
+        return out
+
+
+class FastDStarLite(DStarLite):
+    """``DStarLite`` on the compiled backend; every public method behaves identically."""
+
+    def _make_backend(self, mask: npt.NDArray[np.bool_], heap_slack: int) -> DStarBackend:
+        return KernelBackend(self.layout, mask, self._start, self._goal, self.tie_break, heap_slack)

@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from itertools import pairwise
 
 import numpy as np
 
@@ -43,6 +42,7 @@ from mrd.moves import MoveModel
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED
 from mrd.robot import RobotAgent
 from mrd.scenario import Scenario
+from mrd.validate import step_collisions
 
 STALL_STEPS = 8
 """Steps without a new best distance before a robot counts as stuck (the ``--escape-after`` default).
@@ -278,18 +278,14 @@ class EscapeLayer:
         """Does the rest of the plan enter a known obstacle, or cut the corner of one (when the move
         model forbids that), now that the group has sensed again?"""
         walls = self._walls(esc.group)
-        w = self._w
-        cut_ok = self.scenario.corner_cutting
-        rest = esc.plan[esc.k :]
-        for qa, qb in pairwise(rest):
-            for a, b in zip(qa, qb, strict=True):
-                by, bx = divmod(b, w)
-                if walls[by, bx]:
-                    return True
-                ay, ax = divmod(a, w)
-                if ax != bx and ay != by and not cut_ok and (walls[ay, bx] or walls[by, ax]):
-                    return True
-        return False
+        rest = np.asarray(esc.plan[esc.k :], dtype=np.int64)
+        if len(rest) < 2:
+            return False
+        ys, xs = np.divmod(rest, self._w)
+        cells = np.stack((xs, ys), axis=-1)
+        src, dst = cells[:-1].reshape(-1, 2), cells[1:].reshape(-1, 2)
+        enters = walls[dst[:, 1], dst[:, 0]].any()
+        return bool(enters or self.scenario.model.cuts_corner(walls, src, dst).any())
 
     def _cancel(self) -> None:
         if self.escape is not None:
@@ -503,26 +499,7 @@ def _chebyshev(a: Cell, b: Cell) -> int:
 
 
 def first_collision(moves: Sequence[tuple[Cell, Cell]]) -> tuple[int, int] | None:
-    """The first pair (i < j) of moves ``(from, to)`` that collide (vertex, swap, diagonal crossing)."""
-    by_target: dict[Cell, int] = {}
-    by_edge: dict[tuple[Cell, Cell], int] = {}
-    by_diagonal: dict[tuple[Cell, Cell], int] = {}
-    found: list[tuple[int, int]] = []
-    for j, (u, v) in enumerate(moves):
-        i = by_target.get(v)
-        if i is not None:
-            found.append((i, j))
-        by_target.setdefault(v, j)
-        if u != v:
-            i = by_edge.get((v, u))
-            if i is not None:
-                found.append((i, j))
-            by_edge[(u, v)] = j
-            if u[0] != v[0] and u[1] != v[1]:
-                other = ((u[0], v[1]), (v[0], u[1]))
-                for key in (other, other[::-1]):
-                    i = by_diagonal.get(key)
-                    if i is not None:
-                        found.append((i, j))
-                by_diagonal[(u, v)] = j
-    return min(found) if found else None
+    """The first pair (i < j) of moves ``(from, to)`` that collide (vertex, swap, diagonal crossing):
+    ``mrd.validate.step_collisions``' first."""
+    found = step_collisions(moves)
+    return (found[0][0], found[0][1]) if found else None

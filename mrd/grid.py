@@ -11,6 +11,7 @@ array is indexed ``[y, x]``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import TypeAlias
 
 import numpy as np
@@ -21,9 +22,34 @@ from mrd.errors import ScenarioError
 Cell: TypeAlias = tuple[int, int]
 """A grid cell ``(x, y)``: column, row; row 0 is the top (north)."""
 
-FREE = np.uint8(0)
-OBSTACLE = np.uint8(1)
-UNKNOWN = np.uint8(2)
+
+class CellState(IntEnum):
+    """What a robot believes about a cell: the values of a ``Grid`` / a robot's belief array.
+
+    Not the same vocabulary as a scenario's ground truth (``Truth``): there, 2 is an obstacle that exists
+    but no robot knows of; here, 2 is a cell the robot has no knowledge of (planned through as free).
+    ``Scenario.initial_belief`` maps one to the other (``Truth.KNOWN`` -> ``OBSTACLE``, ``Truth.HIDDEN``
+    -> ``UNKNOWN``).
+    """
+
+    FREE = 0
+    OBSTACLE = 1
+    UNKNOWN = 2
+
+
+class Truth(IntEnum):
+    """What a cell of a scenario's map really is: the values of ``Scenario.truth``."""
+
+    FREE = 0
+    KNOWN = 1
+    """An obstacle every robot knows in advance."""
+    HIDDEN = 2
+    """An obstacle that exists but is absent from every robot's belief until sensed."""
+
+
+FREE = CellState.FREE
+OBSTACLE = CellState.OBSTACLE
+UNKNOWN = CellState.UNKNOWN
 
 CellStates: TypeAlias = npt.NDArray[np.uint8]
 
@@ -47,7 +73,7 @@ class Grid:
         arr = np.array(self.states, dtype=np.uint8, copy=True)
         if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
             raise ScenarioError(f"a grid needs at least one row and one column, got shape {arr.shape}")
-        if arr.max(initial=0) > 2:
+        if arr.max(initial=0) > max(CellState):
             raise ScenarioError("grid states must be FREE (0), OBSTACLE (1) or UNKNOWN (2)")
         arr.setflags(write=False)
         object.__setattr__(self, "states", arr)

@@ -30,8 +30,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from mrd.dstar_fast import kernel_available
-from mrd.moves import DIRECTIONS, MoveModel
+from mrd import joint_bfs
+from mrd.moves import MoveModel
 
 Config = tuple[int, ...]
 """One cell id per robot of the group (LaCAM's configuration)."""
@@ -71,39 +71,17 @@ class JointGraph:
         """``walls``: static obstacles ``[y, x]`` (they also forbid cutting corners); ``occupied``: cells
         the group may not enter at all (robots outside the group), which do not count as corners."""
         h, w = walls.shape
-        wall = walls.ravel().tolist()
-        closed = (walls | occupied).ravel().tolist()
-        nbrs: list[tuple[int, ...]] = []
-        for s in range(w * h):
-            if closed[s]:
-                nbrs.append(())
-                continue
-            y, x = divmod(s, w)
-            out = []
-            for d in model.directions:
-                dx, dy = DIRECTIONS[d]
-                nx, ny = x + dx, y + dy
-                if not (0 <= nx < w and 0 <= ny < h) or closed[ny * w + nx]:
-                    continue
-                if dx and dy and not model.corner_cutting and (wall[y * w + nx] or wall[ny * w + x]):
-                    continue
-                out.append(ny * w + nx)
-            nbrs.append(tuple(out))
-        return cls(w, h, tuple(nbrs), tuple(not c for c in closed))
+        closed = walls | occupied
+        return cls(w, h, model.neighbours(closed, walls), tuple((~closed).ravel().tolist()))
 
     def distances(self, goal: int) -> list[int]:
         """Moves to ``goal`` from every cell (breadth-first; ``UNREACHABLE`` where there is no way).
 
-        Moves are symmetric, so a search from the goal gives the distance to it. Compiled when the
-        kernel is available (``mrd.dstar_kernel.bfs``); the loop below is its reference."""
+        Moves are symmetric, so a search from the goal gives the distance to it (``mrd.joint_bfs``:
+        compiled when the kernel is available, ``distances_reference`` otherwise)."""
         if not self.open_cells[goal]:
             return [UNREACHABLE] * (self.width * self.height)
-        if kernel_available():
-            from mrd import dstar_kernel
-
-            ptr, idx = self._csr()
-            return dstar_kernel.bfs(goal, ptr, idx, UNREACHABLE).tolist()  # type: ignore[no-any-return]
-        return self.distances_reference(goal)
+        return joint_bfs.distances(goal, self.neighbours, UNREACHABLE, self._csr)
 
     def _csr(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         cached = self.__dict__.get("_csr_cache")
@@ -118,20 +96,9 @@ class JointGraph:
 
     def distances_reference(self, goal: int) -> list[int]:
         """``distances`` in plain Python (the oracle of the compiled one)."""
-        dist = [UNREACHABLE] * (self.width * self.height)
         if not self.open_cells[goal]:
-            return dist
-        dist[goal] = 0
-        queue = deque([goal])
-        nbrs = self.neighbours
-        while queue:
-            s = queue.popleft()
-            ds = dist[s] + 1
-            for t in nbrs[s]:
-                if dist[t] == UNREACHABLE:
-                    dist[t] = ds
-                    queue.append(t)
-        return dist
+            return [UNREACHABLE] * (self.width * self.height)
+        return joint_bfs.distances_reference(goal, self.neighbours, UNREACHABLE)
 
 
 @dataclass

@@ -21,6 +21,8 @@ import numpy.typing as npt
 
 CostModel: TypeAlias = Literal["unit", "octile"]
 Heading: TypeAlias = int
+IntArray: TypeAlias = npt.NDArray[np.int64]
+BoolArray: TypeAlias = npt.NDArray[np.bool_]
 
 DIRECTIONS: tuple[tuple[int, int], ...] = (
     (0, -1),  # 0 N
@@ -95,6 +97,27 @@ class SmallestTurn:
 
 
 @dataclass(frozen=True)
+class MoveTable:
+    """The move model on a flat grid whose rows are ``stride`` ids apart, one entry per move in direction
+    order: a cell id ``s`` may move to ``s + offsets[k]`` at cost ``costs[k]`` (exact integers, see
+    ``MoveModel.integer_costs``) or ``lengths[k]`` (1 or the diagonal cost, floats), and when
+    ``corner_a[k] != 0`` only if ``s + corner_a[k]`` and ``s + corner_b[k]`` (the two cells beside a
+    diagonal) are free too. The grid is assumed padded with a blocked border, so no bounds checks."""
+
+    dirs: IntArray
+    offsets: IntArray
+    costs: IntArray
+    lengths: npt.NDArray[np.float64]
+    corner_a: IntArray
+    corner_b: IntArray
+
+    def rows(self) -> tuple[tuple[int, int, int, int, int], ...]:
+        """``(direction, offset, cost, corner_a, corner_b)`` per move, as Python ints (for loops)."""
+        cols = (self.dirs, self.offsets, self.costs, self.corner_a, self.corner_b)
+        return tuple(zip(*(c.tolist() for c in cols), strict=True))
+
+
+@dataclass(frozen=True)
 class MoveModel:
     """How robots move: 8- or 4-connected, unit or octile costs, corner cutting or not.
 
@@ -159,3 +182,72 @@ class MoveModel:
             return float(max(ax, ay))
         lo, hi = (ax, ay) if ax < ay else (ay, ax)
         return hi + (SQRT2 - 1.0) * lo
+
+    @property
+    def checks_corners(self) -> bool:
+        """Must both cells beside a diagonal move be free (8-connected, no corner cutting)?"""
+        return self.connectivity == 8 and not self.corner_cutting
+
+    def table(self, stride: int) -> MoveTable:
+        """The moves on a padded flat grid with row stride ``stride`` (see ``MoveTable``)."""
+        straight, diagonal = self.integer_costs
+        dirs = self.directions
+        steps = [DIRECTIONS[d] for d in dirs]
+        corners = [(dx, dy * stride) if dx and dy and not self.corner_cutting else (0, 0) for dx, dy in steps]
+        return MoveTable(
+            dirs=np.asarray(dirs, dtype=np.int64),
+            offsets=np.asarray([dy * stride + dx for dx, dy in steps], dtype=np.int64),
+            costs=np.asarray([diagonal if d % 2 else straight for d in dirs], dtype=np.int64),
+            lengths=np.asarray([self.step_cost(d) for d in dirs], dtype=np.float64),
+            corner_a=np.asarray([a for a, _b in corners], dtype=np.int64),
+            corner_b=np.asarray([b for _a, b in corners], dtype=np.int64),
+        )
+
+    def is_step(self, dx: npt.ArrayLike, dy: npt.ArrayLike) -> BoolArray:
+        """Which displacements are a stay or one move of this model (elementwise): Chebyshev length at
+        most 1, and not diagonal under 4-connectivity. Anything else is a jump."""
+        ax, ay = np.abs(np.asarray(dx, dtype=np.int64)), np.abs(np.asarray(dy, dtype=np.int64))
+        ok = np.maximum(ax, ay) <= 1
+        if self.connectivity == 4:
+            ok &= (ax + ay) <= 1
+        return np.asarray(ok, dtype=bool)
+
+    def cuts_corner(
+        self, walls: BoolArray, src: IntArray, dst: IntArray
+    ) -> BoolArray:  # fmt: skip
+        """Which moves ``src[k] -> dst[k]`` (``(x, y)`` rows, inside ``walls``' ``[y, x]`` bounds) are unit
+        diagonals past a wall corner that this model forbids (always False when it allows them)."""
+        src = np.asarray(src, dtype=np.int64).reshape(-1, 2)
+        dst = np.asarray(dst, dtype=np.int64).reshape(-1, 2)
+        if not self.checks_corners or len(src) == 0:
+            return np.zeros(len(src), dtype=bool)
+        sx, sy, tx, ty = src[:, 0], src[:, 1], dst[:, 0], dst[:, 1]
+        diagonal = (np.abs(tx - sx) == 1) & (np.abs(ty - sy) == 1)
+        return np.asarray(diagonal & (walls[sy, tx] | walls[ty, sx]), dtype=bool)
+
+    def neighbours(self, closed: BoolArray, walls: BoolArray | None = None) -> tuple[tuple[int, ...], ...]:
+        """Per cell id ``y * W + x`` of the ``[y, x]`` grid: the ids it may move to, in direction order
+        (empty for a ``closed`` cell). A move needs its target open and, where the model forbids corner
+        cutting, both cells beside a diagonal free of ``walls`` (default: ``closed``)."""
+        h, w = closed.shape
+        corner_walls = closed if walls is None else walls
+        table = self.table(w + 2)
+        pad_open = np.zeros((h + 2, w + 2), dtype=bool)
+        pad_open[1:-1, 1:-1] = ~closed
+        pad_free = np.zeros((h + 2, w + 2), dtype=bool)
+        pad_free[1:-1, 1:-1] = ~corner_walls
+        flat_open, flat_free = pad_open.ravel(), pad_free.ravel()
+        ys, xs = np.divmod(np.arange(h * w, dtype=np.int64), w)
+        ids = (ys + 1) * (w + 2) + xs + 1
+        legal = []
+        for off, ca, cb in zip(table.offsets, table.corner_a, table.corner_b, strict=True):
+            ok = flat_open[ids] & flat_open[ids + off]
+            if ca:
+                ok &= flat_free[ids + ca] & flat_free[ids + cb]
+            legal.append(ok)
+        targets = [ids + off for off in table.offsets]
+        ok_t = np.stack(legal, axis=1).tolist() if legal else [[] for _ in range(h * w)]
+        tx = np.stack([(t % (w + 2) - 1) + (t // (w + 2) - 1) * w for t in targets], axis=1).tolist()
+        return tuple(
+            tuple(t for t, k in zip(row, oks, strict=True) if k) for row, oks in zip(tx, ok_t, strict=True)
+        )

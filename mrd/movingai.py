@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from mrd.errors import MapFormatError, quote
-from mrd.grid import FREE, MAX_MAP_CELLS, OBSTACLE, Cell, Grid
+from mrd.grid import FREE, MAX_MAP_CELLS, OBSTACLE, Cell, CellState, Grid
 from mrd.inputs import read_input_text
 
-MAP_CHARS: dict[str, np.uint8] = {
+MAP_CHARS: dict[str, CellState] = {
     ".": FREE,
     "G": FREE,
     "S": FREE,

@@ -13,7 +13,7 @@ import numpy.typing as npt
 from mrd.dstar_fast import make_dstar
 from mrd.dstar_lite import DStarLite
 from mrd.events import AuvCell, DStarKeys
-from mrd.grid import OBSTACLE, UNKNOWN, Cell
+from mrd.grid import FREE, OBSTACLE, UNKNOWN, Cell
 from mrd.moves import Heading, SmallestTurn, TieBreak, direction_of, snap_heading
 from mrd.planner import ACTIVE, AT_GOAL, RobotStatus
 from mrd.scenario import TRUTH_HIDDEN, RobotSpec, Scenario
@@ -58,7 +58,7 @@ class RobotAgent:
             return ()
         hidden = truth[y0:y1, x0:x1] == TRUTH_HIDDEN
         found = unknown & hidden
-        window[unknown & ~hidden] = 0  # FREE
+        window[unknown & ~hidden] = FREE
         window[found] = OBSTACLE
         cells = tuple((int(cx) + x0, int(cy) + y0) for cy, cx in zip(*np.nonzero(found), strict=True))
         for c in cells:

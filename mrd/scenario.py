@@ -3,9 +3,10 @@
 Sources: TOML scenario files, the built-in ones shipped in ``datasets/`` (``paper/worked-example``...),
 and MovingAI ``.map`` + ``.scen`` pairs (the first N rows become N robots in that priority order).
 
-The map of a scenario is its ground truth, a ``[y, x]`` uint8 array: ``TRUTH_FREE`` (0),
-``TRUTH_KNOWN`` (1, an obstacle every robot knows in advance), ``TRUTH_HIDDEN`` (2, an obstacle that
-exists but is absent from every robot's belief until sensed).
+The map of a scenario is its ground truth, a ``[y, x]`` uint8 array of ``mrd.grid.Truth`` values:
+``TRUTH_FREE`` (0), ``TRUTH_KNOWN`` (1, an obstacle every robot knows in advance), ``TRUTH_HIDDEN`` (2, an
+obstacle that exists but is absent from every robot's belief until sensed). Robots' beliefs use the other
+vocabulary, ``mrd.grid.CellState``, where 2 means unknown.
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from mrd.errors import ScenarioError, quote
-from mrd.grid import FREE, OBSTACLE, UNKNOWN, Cell, Grid
+from mrd.grid import FREE, OBSTACLE, UNKNOWN, Cell, Grid, Truth
 from mrd.moves import MoveModel
 
-TRUTH_FREE = np.uint8(0)
-TRUTH_KNOWN = np.uint8(1)
-TRUTH_HIDDEN = np.uint8(2)
+TRUTH_FREE = Truth.FREE
+TRUTH_KNOWN = Truth.KNOWN
+TRUTH_HIDDEN = Truth.HIDDEN
 
 DEFAULT_SENSING_RADIUS = 3
 """The paper's 48 cells around the robot: a 7x7 window."""

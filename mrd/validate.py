@@ -57,10 +57,13 @@ VIOLATION_KINDS: tuple[ViolationKind, ...] = (
     "out_of_bounds",
 )
 COLLISION_KINDS: tuple[ViolationKind, ...] = ("vertex", "swap", "diagonal_crossing")
+CollisionKind: TypeAlias = Literal["vertex", "swap", "diagonal_crossing"]
 _KIND_INDEX: dict[str, int] = {k: i for i, k in enumerate(VIOLATION_KINDS)}
 
 IntArray: TypeAlias = npt.NDArray[np.int64]
 BoolArray: TypeAlias = npt.NDArray[np.bool_]
+_UNCHECKED_CORNERS = MoveModel(corner_cutting=True)
+"""``model=None``: 8-connected moves, corner cutting not checked."""
 
 
 @dataclass(frozen=True)
@@ -173,6 +176,52 @@ def _cell(xy: IntArray) -> Cell:
     return (int(xy[0]), int(xy[1]))
 
 
+def crossing(a_from: Cell, a_to: Cell, b_from: Cell, b_to: Cell) -> bool:
+    """Two unit diagonal moves along the two opposite diagonals of one 2x2 square (either direction):
+    point robots at the same speed meet in its middle (the ``diagonal_crossing`` rule)."""
+    if abs(a_to[0] - a_from[0]) != 1 or abs(a_to[1] - a_from[1]) != 1:
+        return False
+    if abs(b_to[0] - b_from[0]) != 1 or abs(b_to[1] - b_from[1]) != 1:
+        return False
+    corner1, corner2 = (b_to[0], b_from[1]), (b_from[0], b_to[1])
+    return (a_from == corner1 and a_to == corner2) or (a_from == corner2 and a_to == corner1)
+
+
+def step_collisions(moves: Sequence[tuple[Cell, Cell]]) -> list[tuple[int, int, CollisionKind]]:
+    """The collision rule for one step: every pair ``i < j`` of the moves ``(from, to)`` (robot ``i``
+    goes from ``moves[i][0]`` to ``moves[i][1]``; a wait has ``from == to``) that collide, sorted by
+    ``(i, j, kind)`` in ``COLLISION_KINDS`` order: ``vertex`` (the same target cell), ``swap`` (they
+    exchange cells) or ``diagonal_crossing`` (``crossing``).
+
+    The same rules as ``validate`` applies at that step (tests/test_step_collisions.py checks it); bounds
+    and obstacles are not its business (``validate`` leaves out-of-bounds cells out of every check).
+    Linear in the number of moves plus the pairs found.
+    """
+    found: list[tuple[int, int, CollisionKind]] = []
+    by_target: dict[Cell, list[int]] = {}
+    by_edge: dict[tuple[Cell, Cell], list[int]] = {}
+    by_square: dict[Cell, list[int]] = {}
+    for j, (u, v) in enumerate(moves):
+        u, v = (int(u[0]), int(u[1])), (int(v[0]), int(v[1]))
+        for i in by_target.get(v, ()):
+            found.append((i, j, "vertex"))
+        by_target.setdefault(v, []).append(j)
+        if u == v:
+            continue
+        for i in by_edge.get((v, u), ()):
+            found.append((i, j, "swap"))
+        by_edge.setdefault((u, v), []).append(j)
+        if abs(u[0] - v[0]) == 1 and abs(u[1] - v[1]) == 1:
+            square = (min(u[0], v[0]), min(u[1], v[1]))
+            for i in by_square.get(square, ()):
+                a, b = moves[i]
+                if crossing((int(a[0]), int(a[1])), (int(b[0]), int(b[1])), u, v):
+                    found.append((i, j, "diagonal_crossing"))
+            by_square.setdefault(square, []).append(j)
+    found.sort(key=lambda f: (f[0], f[1], _KIND_INDEX[f[2]]))
+    return found
+
+
 def validate(
     trajectories: Sequence[Sequence[Cell]],
     obstacles: npt.ArrayLike,
@@ -222,17 +271,14 @@ def validate(
         step_idx = time_idx[:, 1:]
         move_robot = robot_idx[:, :-1]
 
-        long_move = np.maximum(adx, ady) > 1
-        if model is not None and model.connectivity == 4:
-            long_move |= (adx == 1) & (ady == 1)
-        jump = both_inside & long_move
+        rule = model if model is not None else _UNCHECKED_CORNERS
+        jump = both_inside & ~rule.is_step(dx, dy)
         for r, t in zip(*np.nonzero(jump), strict=True):
             out.append(Violation("jump", int(t) + 1, (int(r),), (_cell(src[r, t]), _cell(dst[r, t]))))
 
-        if model is not None and model.connectivity == 8 and not model.corner_cutting:
+        if rule.checks_corners:
             rr, tt = np.nonzero(diagonal)
-            sx, sy, tx, ty = src[rr, tt, 0], src[rr, tt, 1], dst[rr, tt, 0], dst[rr, tt, 1]
-            cut = blocked[sy, tx] | blocked[ty, sx]
+            cut = rule.cuts_corner(blocked, src[rr, tt], dst[rr, tt])
             for r, t in zip(rr[cut].tolist(), tt[cut].tolist(), strict=True):
                 out.append(Violation("corner_cutting", t + 1, (r,), (_cell(src[r, t]), _cell(dst[r, t]))))
 

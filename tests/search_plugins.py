@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 
-from mrd.dstar_fast import FastDStarLite
+from mrd.dstar_fast import FastDStarLite, KernelBackend
 from mrd.events import StepRecord
 from mrd.naive import NaivePlanner
 from mrd.planner_base import GridPlanner
@@ -28,14 +28,16 @@ def endless_search() -> None:
     grid[0:3, 0:3] = True
     grid[1, 1] = False  # the start, walled in: the search from the goal floods the whole grid
     search = FastDStarLite(grid, (1, 1), (n - 1, n - 1))
-    state = search._state()
-    saved = [a.copy() for a in (search._ga, search._ra, *state)]
+    backend = search.backend
+    assert isinstance(backend, KernelBackend)
+    arrays = (*backend.values, *backend.queue)
+    saved = [a.copy() for a in arrays]
     log = os.environ.get("MRD_TEST_RUN_LOG")
     if log:
         with open(log, "a", encoding="utf-8") as fh:
             fh.write(f"searching\t{os.getpid()}\n")
     while True:
-        for a, b in zip((search._ga, search._ra, *state), saved, strict=True):
+        for a, b in zip(arrays, saved, strict=True):
             np.copyto(a, b)
         search.compute_shortest_path()
 

@@ -31,6 +31,7 @@ import typer
 from mrd.ascii_map import parse_ascii
 from mrd.cli import app
 from mrd.cli.common import Cost, connectivity_option
+from mrd.dstar_fast import make_dstar
 from mrd.dstar_lite import DStarLite
 from mrd.errors import MrdError, NoPathError, quote
 from mrd.grid import Cell, Grid
@@ -92,7 +93,7 @@ def _length(planner: DStarLite) -> float | None:
 
 
 def _plan(blocked: npt.NDArray[np.bool_], start: Cell, goal: Cell, model: MoveModel) -> DStarLite:
-    planner = DStarLite(blocked, start, goal, model)
+    planner = make_dstar(blocked, start, goal, model)  # the robots' factory (the kernel when available)
     planner.compute_shortest_path()
     return planner
 

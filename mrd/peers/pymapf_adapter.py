@@ -9,9 +9,9 @@ Translation of the instance (everything else of the scenario is ignored):
 
 * every real obstacle, known (truth 1) or hidden (truth 2), is an obstacle for pymapf: it does not sense;
 * cells ``(x, y)`` become pymapf ``(row, col) = (y, x)``;
-* ``connectivity == 8`` -> ``allow_diagonals=True``. pymapf never cuts corners; when the scenario allows
-  corner cutting, the grid handed to pymapf allows it too (``_CornerCuttingGrid``) so that both sides use
-  the same move model;
+* ``connectivity == 8`` -> ``allow_diagonals=True``. pymapf's ``GridMap`` never cuts corners, so pymapf
+  gets its public ``ExplicitGraph`` built from mrd's move model instead (``_pymapf_map``): both sides use
+  the same moves, corner cutting or not;
 * pymapf's cost is time: every move, diagonal or not, takes one timestep. Octile scenarios are therefore
   solved as unit-cost ones. Prioritized planning gets the Chebyshev heuristic (Manhattan under
   4-connectivity), the admissible one for that cost; pymapf's default, Manhattan, overestimates diagonal
@@ -27,8 +27,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from mrd.errors import MrdError
 from mrd.grid import Cell
+from mrd.moves import DIRECTIONS
 from mrd.planner import Planner
 from mrd.replay import WAIT_PLANNED as WAIT_PLANNED  # re-exported: the wait reason of a planned wait
 from mrd.replay import PathReplayer, PathRobot
@@ -111,23 +114,32 @@ def _pymapf_version() -> str:
     return str(getattr(pymapf, "__version__", "?"))
 
 
-def _corner_cutting_grid(pymapf: Any, rows: list[list[int]]) -> Any:
-    """A pymapf GridMap whose diagonal moves only need the target cell free (mrd's corner_cutting=True).
+_PYMAPF_ORDER = (0, 4, 6, 2, 7, 1, 5, 3)
+"""``GridMap.neighbors``' order in mrd's direction numbers: N, S, W, E, then NW, NE, SW, SE."""
 
-    ``GridMap.neighbors`` is the single place every pymapf solver asks for moves, so overriding it changes
-    the move model of PIBT, LaCAM, space-time A* and the distance tables alike.
+
+def _pymapf_map(pymapf: Any, scenario: Scenario) -> Any:
+    """The scenario's map for pymapf: its public ``ExplicitGraph`` (usable anywhere a ``GridMap`` is)
+    holding exactly the moves of mrd's move model (``MoveModel.neighbours``: connectivity and corner
+    cutting), nodes ``(row, col)``; obstacles are blocked nodes, so bounds, ``is_free`` and ``free_cells``
+    (the solvers' horizon) are what a ``GridMap`` of the same map says.
+
+    Each cell's neighbours are listed in ``GridMap.neighbors``' order, so pymapf's solvers break ties as
+    they do on their own grid; without corner cutting the graph is the same as ``GridMap``'s.
     """
-
-    class _CornerCuttingGrid(pymapf.GridMap):  # type: ignore[misc]
-        def neighbors(self, cell: tuple[int, int], allow_diagonals: bool = False) -> list[tuple[int, int]]:
-            result: list[tuple[int, int]] = super().neighbors(cell, False)
-            if allow_diagonals:
-                r, c = cell
-                result += [(r + dr, c + dc) for dr, dc in ((-1, -1), (-1, 1), (1, -1), (1, 1))
-                           if self.is_free((r + dr, c + dc))]  # fmt: skip
-            return result
-
-    return _CornerCuttingGrid(rows)
+    blocked = scenario.obstacles()
+    w = blocked.shape[1]
+    neighbours = scenario.model.neighbours(blocked)
+    rank = {DIRECTIONS[d]: k for k, d in enumerate(_PYMAPF_ORDER)}
+    adjacency: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    positions: dict[tuple[int, int], tuple[float, float]] = {}
+    for s, targets in enumerate(neighbours):
+        y, x = divmod(s, w)
+        steps = sorted(((t % w - x, t // w - y) for t in targets), key=rank.__getitem__)
+        adjacency[(y, x)] = [(y + dy, x + dx) for dx, dy in steps]
+        positions[(y, x)] = (float(y), float(x))
+    cells = np.argwhere(blocked)
+    return pymapf.ExplicitGraph(adjacency, positions=positions, blocked=[(int(r), int(c)) for r, c in cells])
 
 
 def solve_with_pymapf(
@@ -149,9 +161,8 @@ def solve_with_pymapf(
     diagonals = scenario.connectivity == 8
     heuristic = "chebyshev" if diagonals else "manhattan"
     seed = scenario.seed if seed is None else seed
-    rows = (scenario.truth != 0).astype(int).tolist()
     corner_cutting = diagonals and scenario.corner_cutting
-    grid = _corner_cutting_grid(pm, rows) if corner_cutting else pm.GridMap(rows)
+    grid = _pymapf_map(pm, scenario)
     agents = [pm.Agent(r.id, (r.start[1], r.start[0]), (r.goal[1], r.goal[0])) for r in scenario.robots]
     info: dict[str, Any] = dict(
         planner=planner, solver=solver_name, heuristic=heuristic if solver_name == "prioritized" else "exact",
@@ -220,7 +231,7 @@ def _why_unsolved(pm: Any, grid: Any, agents: list[Any], diagonals: bool) -> str
     PIBT and LaCAM only say why through an observer, which is too costly to attach (see above).
     """
     for agent in agents:
-        reachable = pm.algorithms.search.distance_table(grid, agent.goal, allow_diagonals=diagonals)
+        reachable, _parents = pm.dijkstra(grid, agent.goal, allow_diagonals=diagonals)  # moves are symmetric
         if agent.start not in reachable:
             return f"robot {agent.name} cannot reach its goal"
     return ""
