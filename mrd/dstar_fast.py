@@ -62,7 +62,8 @@ def warm_up() -> None:
 
 
 class KernelBackend:
-    """The ``DStarBackend`` on numpy arrays, its loops compiled (``mrd.dstar_kernel``).
+    """The ``DStarBackend`` on four int64 arrays (``cells``, ``moves``, ``heap``, ``state``: see
+    ``mrd.dstar_kernel``), its loops compiled.
 
     The heap is a fixed array: it is compacted when it holds 2 entries per cell plus the slack; the
     capacity leaves room for every live entry (at most one per cell) and one push after any compaction.
@@ -76,76 +77,71 @@ class KernelBackend:
             raise RuntimeError("the compiled D* Lite kernel needs numba")
         self.layout, self.tie_break = layout, tie_break
         n = layout.size
+        self.cells = np.zeros((_k.CELL_ROWS, n), dtype=np.int64)
+        self.cells[[_k.C_G, _k.C_RHS]] = _k.INF
+        self.cells[_k.C_BLOCKED] = np.frombuffer(layout.padded(mask), dtype=np.uint8)
+        self.flags = self.cells[_k.C_BLOCKED]  # a view: the façade's set_blocked writes into the search
         table = layout.model.table(layout.wp)
-        self.flags = np.frombuffer(layout.padded(mask), dtype=np.uint8).copy()
-        self.graph = _k.Graph(
-            self.flags, table.offsets, table.costs, table.corner_a, table.corner_b, table.dirs
-        )
-        self.values = _k.Values(np.full(n, _k.INF, dtype=np.int64), np.full(n, _k.INF, dtype=np.int64))
+        self.moves = np.stack([table.offsets, table.costs, table.corner_a, table.corner_b, table.dirs])
         compact_at = max(0, 2 * n + heap_slack)
-        cap = max(compact_at, n + 1)
-        self.queue = _k.Queue(
-            hk1=np.zeros(cap, dtype=np.int64),
-            hk2=np.zeros(cap, dtype=np.int64),
-            hs=np.zeros(cap, dtype=np.int64),
-            meta=np.array([0, 0, 0, compact_at], dtype=np.int64),  # see dstar_kernel.Queue
-            qk1=np.zeros(n, dtype=np.int64),
-            qk2=np.zeros(n, dtype=np.int64),
-            inq=np.zeros(n, dtype=np.uint8),
-        )
-        self.params = np.zeros(_k.N_PARAMS, dtype=np.int64)
-        for index, value in ((_k.P_GOAL, goal), (_k.P_START, start), (_k.P_WP, layout.wp),
-                             (_k.P_HEIGHT, layout.height), (_k.P_HMODE, layout.hmode),
-                             (_k.P_SCALE, layout.scale), (_k.P_DIAG, layout.diag)):  # fmt: skip
-            self.params[index] = value
+        self.heap = np.zeros((3, max(compact_at, n + 1)), dtype=np.int64)
+        self.state = np.zeros(_k.STATE_SIZE, dtype=np.int64)
+        for index, value in ((_k.S_GOAL, goal), (_k.S_START, start), (_k.S_WP, layout.wp),
+                             (_k.S_HEIGHT, layout.height), (_k.S_HMODE, layout.hmode),
+                             (_k.S_SCALE, layout.scale), (_k.S_DIAG, layout.diag),
+                             (_k.S_COMPACT_AT, compact_at)):  # fmt: skip
+            self.state[index] = value
         self._orders: dict[Heading | None, IntArray] = {}
         self._order_table: IntArray | None = None  # rows: headings 0..7, then None (for the compiled path)
-        self.values.rhs[goal] = 0
-        _k.push(goal, layout.h(start, goal), 0, self.queue)
+        self.cells[_k.C_RHS, goal] = 0
+        _k.push(goal, layout.h(start, goal), 0, self.cells, self.heap, self.state)
+
+    def arrays(self) -> tuple[IntArray, ...]:
+        """Every array the search writes (a test saves and restores them)."""
+        return (self.cells, self.heap, self.state)
 
     def _at(self, start: int, km: int) -> None:
-        self.params[_k.P_START] = start
-        self.params[_k.P_KM] = km
+        self.state[_k.S_START] = start
+        self.state[_k.S_KM] = km
 
     # ---- protocol: state ------------------------------------------------------------------------
     @property
     def queue_size(self) -> int:
-        return int(self.queue.meta[1])
+        return int(self.state[_k.S_QSIZE])
 
     @property
     def compactions(self) -> int:
-        return int(self.queue.meta[2])
+        return int(self.state[_k.S_COMPACTIONS])
 
     def value(self, which: Which, s: int) -> float:
-        v = int((self.values.g if which == "g" else self.values.rhs)[s])
+        v = int(self.cells[_k.C_G if which == "g" else _k.C_RHS, s])
         return math.inf if v >= _k.INF else v
 
     def field(self, which: Which) -> npt.NDArray[np.float64]:
-        arr = self.values.g if which == "g" else self.values.rhs
+        arr = self.cells[_k.C_G if which == "g" else _k.C_RHS]
         return np.where(arr >= _k.INF, np.inf, arr.astype(np.float64))
 
     def top(self) -> tuple[float, float, int] | None:
-        q = self.queue
-        if not _k.top(q):
+        if not _k.top(self.cells, self.heap, self.state):
             return None
-        return (int(q.hk1[0]), int(q.hk2[0]), int(q.hs[0]))
+        return (int(self.heap[_k.H_K1, 0]), int(self.heap[_k.H_K2, 0]), int(self.heap[_k.H_ID, 0]))
 
     # ---- protocol: search -----------------------------------------------------------------------
     def repair(self, pending: Collection[int], start: int, km: int) -> None:
         self._at(start, km)
         ids = np.fromiter(pending, dtype=np.int64, count=len(pending))
-        _k.repair(ids, self.values, self.graph, self.queue, self.params)
+        _k.repair(ids, self.cells, self.moves, self.heap, self.state)
 
     def compute(self, start: int, km: int) -> int:
         self._at(start, km)
-        return int(_k.compute_shortest_path(self.values, self.graph, self.queue, self.params))
+        return int(_k.compute_shortest_path(self.cells, self.moves, self.heap, self.state))
 
     def argmin(self, s: int, heading: Heading | None) -> tuple[int, Heading] | None:
         order = self._orders.get(heading)
         if order is None:
             order = np.asarray(list(self.tie_break.order(heading)), dtype=np.int64)
             self._orders[heading] = order
-        t, d = _k.argmin(s, self.values.g, self.graph, order)
+        t, d = _k.argmin(s, self.cells, self.moves, order)
         if t < 0:
             return None
         return int(t), int(d)
@@ -155,7 +151,7 @@ class KernelBackend:
             rows = [list(self.tie_break.order(h)) for h in (*range(8), None)]
             self._order_table = np.asarray(rows, dtype=np.int64)
         h = 8 if heading is None else heading % 8
-        ids = _k.path(s, h, limit, self.values.g, self.graph, self.params, self._order_table)
+        ids = _k.path(s, h, limit, self.cells, self.moves, self.state, self._order_table)
         out: list[int] = ids.tolist()
         return out
 

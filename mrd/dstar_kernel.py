@@ -4,13 +4,18 @@
 ``mrd.dstar_lite.PythonBackend`` is the readable reference they must match exactly: the same g and rhs
 values, the same expansions in the same order, the same next moves and ties (``tests/test_dstar_kernel.py``).
 
-The arrays travel packed, so every entry point takes a handful of parameters:
+The state travels packed in four int64 arrays, so every entry point takes a handful of parameters (and
+numba's dispatcher stays on its fast path for plain arrays, which tuples of arrays leave):
 
-* ``Graph``: the blocked flags per padded cell id and the move table (``mrd.moves.MoveTable``);
-* ``Values``: g and rhs per cell id;
-* ``Queue``: the binary heap of (k1, k2, id) with lazy deletion, each queued vertex's current key and
-  the bookkeeping ``meta`` (see ``push``);
-* ``params``: the search's integers, indexed by the ``P_*`` constants.
+* ``cells[C_*, id]``: per padded cell id its g, rhs, queued key (k1, k2), whether it is queued and
+  whether it is blocked;
+* ``moves[M_*, k]``: the move table (``mrd.moves.MoveTable``): id offset, integer cost, the two corner
+  offsets (0 = none) and the direction of move k;
+* ``heap[H_*, i]``: the binary heap of (k1, k2, id) with lazy deletion;
+* ``state[S_*]``: goal and start ids, km, the padded row stride, the height, the heuristic mode
+  (0 Manhattan, 1 Chebyshev, 2 octile), the straight and diagonal costs, then the heap size, the queue
+  size, the compaction count and the heap size that triggers a compaction (at most the heap's capacity,
+  so that a push always has room after one).
 
 Costs are exact integers (as in the reference); "infinite" is ``INF``, far above any path cost, and sums
 that involve it stay above it, so every comparison the reference makes with ``math.inf`` comes out the
@@ -23,46 +28,20 @@ so other threads of the process (a worker's watchdog) run while a search does.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 import numpy.typing as npt
 from numba import njit
 
 INF = int(np.int64(1) << np.int64(62))
 I64 = npt.NDArray[np.int64]
-U8 = npt.NDArray[np.uint8]
 
-P_GOAL, P_START, P_KM, P_WP, P_HEIGHT, P_HMODE, P_SCALE, P_DIAG = range(8)
-"""Indices into ``params``: goal and start ids, km, padded row stride, height, heuristic mode (0
-Manhattan, 1 Chebyshev, 2 octile), straight and diagonal integer costs."""
-N_PARAMS = 8
-
-
-class Graph(NamedTuple):
-    blocked: U8
-    offs: I64
-    costs: I64
-    ca: I64
-    cb: I64
-    dirs: I64
-
-
-class Values(NamedTuple):
-    g: I64
-    rhs: I64
-
-
-class Queue(NamedTuple):
-    hk1: I64
-    hk2: I64
-    hs: I64
-    meta: I64
-    """[heap size, queue size, compactions, heap size that triggers a compaction (at most the heap's
-    capacity, so that a push always has room after one)]."""
-    qk1: I64
-    qk2: I64
-    inq: U8
+C_G, C_RHS, C_K1, C_K2, C_INQ, C_BLOCKED = range(6)
+CELL_ROWS = 6
+M_OFF, M_COST, M_CA, M_CB, M_DIR = range(5)
+H_K1, H_K2, H_ID = range(3)
+S_GOAL, S_START, S_KM, S_WP, S_HEIGHT, S_HMODE, S_SCALE, S_DIAG = range(8)
+S_HEAP, S_QSIZE, S_COMPACTIONS, S_COMPACT_AT = range(8, 12)
+STATE_SIZE = 12
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -80,162 +59,166 @@ def heuristic(a: int, b: int, hp: tuple[int, int, int, int]) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def legal(s: int, k: int, gr: Graph) -> bool:
-    """May a robot on ``s`` take move ``k`` of the table (target free, corners free where required)?"""
-    blocked = gr.blocked
-    if blocked[s + gr.offs[k]]:
+def _hparams(state: I64) -> tuple[int, int, int, int]:
+    return (state[S_WP], state[S_HMODE], state[S_SCALE], state[S_DIAG])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def legal(s: int, k: int, cells: I64, moves: I64) -> bool:
+    """May a robot on ``s`` take move ``k`` (target free, corners free where the model requires it)?"""
+    blocked = cells[C_BLOCKED]
+    if blocked[s + moves[M_OFF, k]]:
         return False
-    ca = gr.ca[k]
-    return ca == 0 or not (blocked[s + ca] or blocked[s + gr.cb[k]])
+    ca = moves[M_CA, k]
+    return ca == 0 or not (blocked[s + ca] or blocked[s + moves[M_CB, k]])
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _less(a1: int, a2: int, a3: int, b1: int, b2: int, b3: int) -> bool:
-    if a1 != b1:
-        return a1 < b1
-    if a2 != b2:
-        return a2 < b2
-    return a3 < b3
+def _less(heap: I64, i: int, j: int) -> bool:
+    """Is heap entry i smaller than entry j, comparing (k1, k2, id)?"""
+    a, b = heap[H_K1, i], heap[H_K1, j]
+    if a != b:
+        return bool(a < b)
+    a, b = heap[H_K2, i], heap[H_K2, j]
+    if a != b:
+        return bool(a < b)
+    return bool(heap[H_ID, i] < heap[H_ID, j])
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _swap(q: Queue, i: int, j: int) -> None:
-    hk1, hk2, hs = q.hk1, q.hk2, q.hs
-    hk1[i], hk1[j] = hk1[j], hk1[i]
-    hk2[i], hk2[j] = hk2[j], hk2[i]
-    hs[i], hs[j] = hs[j], hs[i]
+def _swap(heap: I64, i: int, j: int) -> None:
+    heap[H_K1, i], heap[H_K1, j] = heap[H_K1, j], heap[H_K1, i]
+    heap[H_K2, i], heap[H_K2, j] = heap[H_K2, j], heap[H_K2, i]
+    heap[H_ID, i], heap[H_ID, j] = heap[H_ID, j], heap[H_ID, i]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _sift_down(q: Queue, n: int, i: int) -> None:
-    hk1, hk2, hs = q.hk1, q.hk2, q.hs
+def _sift_down(heap: I64, n: int, i: int) -> None:
     while True:
         left = 2 * i + 1
         if left >= n:
             return
         m = left
-        right = left + 1
-        if right < n and _less(hk1[right], hk2[right], hs[right], hk1[left], hk2[left], hs[left]):
-            m = right
-        if _less(hk1[m], hk2[m], hs[m], hk1[i], hk2[i], hs[i]):
-            _swap(q, i, m)
+        if left + 1 < n and _less(heap, left + 1, left):
+            m = left + 1
+        if _less(heap, m, i):
+            _swap(heap, i, m)
             i = m
         else:
             return
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _heap_pop(q: Queue) -> None:
-    meta = q.meta
-    n = meta[0] - 1
-    meta[0] = n
-    if n > 0:
-        q.hk1[0], q.hk2[0], q.hs[0] = q.hk1[n], q.hk2[n], q.hs[n]
-        _sift_down(q, n, 0)
+def _valid(heap: I64, i: int, cells: I64) -> bool:
+    """Is heap entry i live: its vertex queued with exactly this key?"""
+    s = heap[H_ID, i]
+    return bool(cells[C_INQ, s]) and cells[C_K1, s] == heap[H_K1, i] and cells[C_K2, s] == heap[H_K2, i]
 
 
 @njit(cache=True, nogil=True)
-def _compact(q: Queue) -> None:
+def _compact(heap: I64, cells: I64, state: I64) -> None:
     """Drop stale entries (and duplicates) and re-heapify: changes no pop order."""
-    hk1, hk2, hs, meta, qk1, qk2, inq = q
-    meta[2] += 1
-    n = meta[0]
-    seen = np.zeros(inq.shape[0], dtype=np.uint8)
+    state[S_COMPACTIONS] += 1
+    seen = np.zeros(cells.shape[1], dtype=np.uint8)
     j = 0
-    for i in range(n):
-        s = hs[i]
-        if inq[s] and qk1[s] == hk1[i] and qk2[s] == hk2[i] and not seen[s]:
+    for i in range(state[S_HEAP]):
+        s = heap[H_ID, i]
+        if _valid(heap, i, cells) and not seen[s]:
             seen[s] = 1
-            hk1[j], hk2[j], hs[j] = hk1[i], hk2[i], s
+            for r in range(3):
+                heap[r, j] = heap[r, i]
             j += 1
-    meta[0] = j
+    state[S_HEAP] = j
     for i in range(j // 2 - 1, -1, -1):
-        _sift_down(q, j, i)
+        _sift_down(heap, j, i)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def push(s: int, k1: int, k2: int, q: Queue) -> None:
+def push(s: int, k1: int, k2: int, cells: I64, heap: I64, state: I64) -> None:
     """Queue ``s`` with key (k1, k2), or give it that key (a stale entry stays in the heap)."""
-    hk1, hk2, hs, meta, qk1, qk2, inq = q
-    if not inq[s]:
-        inq[s] = 1
-        meta[1] += 1
-    elif qk1[s] == k1 and qk2[s] == k2:
+    if not cells[C_INQ, s]:
+        cells[C_INQ, s] = 1
+        state[S_QSIZE] += 1
+    elif cells[C_K1, s] == k1 and cells[C_K2, s] == k2:
         return
-    qk1[s] = k1
-    qk2[s] = k2
-    if meta[0] >= meta[3]:
-        _compact(q)
-    i = meta[0]
-    meta[0] = i + 1
-    hk1[i], hk2[i], hs[i] = k1, k2, s
+    cells[C_K1, s] = k1
+    cells[C_K2, s] = k2
+    if state[S_HEAP] >= state[S_COMPACT_AT]:
+        _compact(heap, cells, state)
+    i = state[S_HEAP]
+    state[S_HEAP] = i + 1
+    heap[H_K1, i], heap[H_K2, i], heap[H_ID, i] = k1, k2, s
     while i > 0:  # sift up
         p = (i - 1) // 2
-        if _less(hk1[i], hk2[i], hs[i], hk1[p], hk2[p], hs[p]):
-            _swap(q, i, p)
+        if _less(heap, i, p):
+            _swap(heap, i, p)
             i = p
         else:
             break
 
 
 @njit(cache=True, nogil=True, inline="always")
-def top(q: Queue) -> bool:
+def top(cells: I64, heap: I64, state: I64) -> bool:
     """Index 0 holds the smallest valid entry afterwards; returns False when the queue is empty."""
-    hk1, hk2, hs, meta, qk1, qk2, inq = q
-    while meta[0] > 0:
-        s = hs[0]
-        if inq[s] and qk1[s] == hk1[0] and qk2[s] == hk2[0]:
+    while state[S_HEAP] > 0:
+        if _valid(heap, 0, cells):
             return True
-        _heap_pop(q)
+        n = state[S_HEAP] - 1  # pop the stale top
+        state[S_HEAP] = n
+        if n > 0:
+            for r in range(3):
+                heap[r, 0] = heap[r, n]
+            _sift_down(heap, n, 0)
     return False
 
 
 @njit(cache=True, nogil=True, inline="always")
-def update_vertex(s: int, v: Values, start: int, km: int, hp: tuple[int, int, int, int], q: Queue) -> None:
-    gs, r = v.g[s], v.rhs[s]
-    if gs != r:
-        m = gs if gs < r else r
-        push(s, m + heuristic(start, s, hp) + km, m, q)
-    elif q.inq[s]:
-        q.inq[s] = 0
-        q.meta[1] -= 1
+def _dequeue(s: int, cells: I64, state: I64) -> None:
+    if cells[C_INQ, s]:
+        cells[C_INQ, s] = 0
+        state[S_QSIZE] -= 1
 
 
 @njit(cache=True, nogil=True, inline="always")
-def succ_min(s: int, g: I64, gr: Graph) -> int:
+def update_vertex(s: int, cells: I64, heap: I64, state: I64, hp: tuple[int, int, int, int]) -> None:
+    gs, r = cells[C_G, s], cells[C_RHS, s]
+    if gs != r:
+        m = gs if gs < r else r
+        push(s, m + heuristic(state[S_START], s, hp) + state[S_KM], m, cells, heap, state)
+    else:
+        _dequeue(s, cells, state)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def succ_min(s: int, cells: I64, moves: I64) -> int:
     """min over legal successors s' of c(s, s') + g(s'): the right-hand side of eq. (2)."""
-    if gr.blocked[s]:
+    if cells[C_BLOCKED, s]:
         return INF
+    g = cells[C_G]
     best = INF
-    for k in range(gr.offs.shape[0]):
-        t = s + gr.offs[k]
-        if not legal(s, k, gr) or g[t] >= INF:
+    for k in range(moves.shape[1]):
+        t = s + moves[M_OFF, k]
+        if not legal(s, k, cells, moves) or g[t] >= INF:
             continue
-        val = gr.costs[k] + g[t]
+        val = moves[M_COST, k] + g[t]
         if val < best:
             best = val
     return best
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _hparams(params: I64) -> tuple[int, int, int, int]:
-    return (params[P_WP], params[P_HMODE], params[P_SCALE], params[P_DIAG])
-
-
 @njit(cache=True, nogil=True)
-def repair(pending: I64, v: Values, gr: Graph, q: Queue, params: I64) -> None:
+def repair(pending: I64, cells: I64, moves: I64, heap: I64, state: I64) -> None:
     """The rhs repair of ``DStarLite.update`` for the changed cells ``pending`` (km already bumped)."""
-    goal, start, km = params[P_GOAL], params[P_START], params[P_KM]
-    wp, height = params[P_WP], params[P_HEIGHT]
-    hp = _hparams(params)
-    nb = gr.offs.shape[0]
+    goal, wp, height = state[S_GOAL], state[S_WP], state[S_HEIGHT]
+    hp = _hparams(state)
+    nb = moves.shape[1]
     cand = np.empty(pending.shape[0] * (nb + 1), dtype=np.int64)
     j = 0
     for s in pending:
         cand[j] = s
         j += 1
         for k in range(nb):
-            cand[j] = s + gr.offs[k]
+            cand[j] = s + moves[M_OFF, k]
             j += 1
     for u in np.unique(cand[:j]):
         row = u // wp
@@ -243,24 +226,23 @@ def repair(pending: I64, v: Values, gr: Graph, q: Queue, params: I64) -> None:
         if row == 0 or row == height + 1 or col == 0 or col == wp - 1:
             continue
         if u != goal:
-            v.rhs[u] = succ_min(u, v.g, gr)
-        update_vertex(u, v, start, km, hp, q)
+            cells[C_RHS, u] = succ_min(u, cells, moves)
+        update_vertex(u, cells, heap, state, hp)
 
 
 @njit(cache=True, nogil=True)
-def compute_shortest_path(v: Values, gr: Graph, q: Queue, params: I64) -> int:
+def compute_shortest_path(cells: I64, moves: I64, heap: I64, state: I64) -> int:
     """ComputeShortestPath of the optimized D* Lite (as ``PythonBackend.compute``)."""
-    g, rhs, blocked, offs, costs = v.g, v.rhs, gr.blocked, gr.offs, gr.costs
-    goal, start, km = params[P_GOAL], params[P_START], params[P_KM]
-    hp = _hparams(params)
+    g, rhs, blocked = cells[C_G], cells[C_RHS], cells[C_BLOCKED]
+    goal, start, km = state[S_GOAL], state[S_START], state[S_KM]
+    hp = _hparams(state)
     expanded = 0
-    nb = offs.shape[0]
     while True:
-        if not top(q):
+        if not top(cells, heap, state):
             break
         gs, rs = g[start], rhs[start]
         ms = gs if gs < rs else rs
-        k1, k2, u = q.hk1[0], q.hk2[0], q.hs[0]
+        k1, k2, u = heap[H_K1, 0], heap[H_K2, 0], heap[H_ID, 0]
         sk1 = ms + km if ms < INF else INF
         if not (k1 < sk1 or (k1 == sk1 and k2 < ms) or rs > gs):
             break
@@ -268,48 +250,48 @@ def compute_shortest_path(v: Values, gr: Graph, q: Queue, params: I64) -> int:
         mu = gu if gu < ru else ru
         n1 = mu + heuristic(start, u, hp) + km
         if k1 < n1 or (k1 == n1 and k2 < mu):
-            push(u, n1, mu, q)
+            push(u, n1, mu, cells, heap, state)
             continue
         expanded += 1
         overconsistent = gu > ru
         if overconsistent:
             g[u] = ru
-            if q.inq[u]:
-                q.inq[u] = 0
-                q.meta[1] -= 1
+            _dequeue(u, cells, state)
         else:
             g[u] = INF
         if not blocked[u]:  # only the goal can be blocked and overconsistent: it has no in-edges
-            for k in range(nb):
-                if not legal(u, k, gr):
+            for k in range(moves.shape[1]):
+                if not legal(u, k, cells, moves):
                     continue
-                s = u + offs[k]
+                s = u + moves[M_OFF, k]
                 if s != goal:
                     if overconsistent:
-                        val = costs[k] + ru
+                        val = moves[M_COST, k] + ru
                         if val < rhs[s]:
                             rhs[s] = val
-                    elif rhs[s] == costs[k] + gu:
-                        rhs[s] = succ_min(s, g, gr)
-                update_vertex(s, v, start, km, hp, q)
+                    elif rhs[s] == moves[M_COST, k] + gu:
+                        rhs[s] = succ_min(s, cells, moves)
+                update_vertex(s, cells, heap, state, hp)
         if not overconsistent:
-            update_vertex(u, v, start, km, hp, q)
+            update_vertex(u, cells, heap, state, hp)
     return expanded
 
 
 @njit(cache=True, nogil=True)
-def argmin(s: int, g: I64, gr: Graph, order: I64) -> tuple[int, int]:
+def argmin(s: int, cells: I64, moves: I64, order: I64) -> tuple[int, int]:
     """The successor of ``s`` minimising c + g, ties by ``order`` (directions); -1 when none."""
+    g = cells[C_G]
     best = INF
     vals = np.full(8, INF, dtype=np.int64)
     tgt = np.full(8, -1, dtype=np.int64)
-    for k in range(gr.offs.shape[0]):
-        t = s + gr.offs[k]
-        if not legal(s, k, gr) or g[t] >= INF:
+    for k in range(moves.shape[1]):
+        t = s + moves[M_OFF, k]
+        if not legal(s, k, cells, moves) or g[t] >= INF:
             continue
-        val = gr.costs[k] + g[t]
-        vals[gr.dirs[k]] = val
-        tgt[gr.dirs[k]] = t
+        val = moves[M_COST, k] + g[t]
+        d = moves[M_DIR, k]
+        vals[d] = val
+        tgt[d] = t
         if val < best:
             best = val
     if best >= INF:
@@ -321,15 +303,15 @@ def argmin(s: int, g: I64, gr: Graph, order: I64) -> tuple[int, int]:
 
 
 @njit(cache=True, nogil=True)
-def path(s: int, heading: int, limit: int, g: I64, gr: Graph, params: I64, orders: I64) -> I64:
+def path(s: int, heading: int, limit: int, cells: I64, moves: I64, state: I64, orders: I64) -> I64:
     """Cell ids of the greedy path from ``s`` (included) towards the goal, at most ``limit`` of them;
     ``orders[h]`` is the tie-break order for heading h (row 8: no heading), the heading following the path."""
-    goal = params[P_GOAL]
+    goal = state[S_GOAL]
     out = np.empty(limit, dtype=np.int64)
     out[0] = s
     n = 1
     while s != goal and n < limit:
-        t, d = argmin(s, g, gr, orders[heading])
+        t, d = argmin(s, cells, moves, orders[heading])
         if t < 0:
             break
         s, heading = t, d

@@ -52,8 +52,8 @@ where the two differ (the kernel also drops identical duplicates), so the cross-
 
 Key = tuple[float, float]
 Which = Literal["g", "rhs"]
-Flags = bytearray | npt.NDArray[np.uint8]
-"""Blocked flags per id (1 = blocked): a bytearray in the reference, a numpy array in the kernel."""
+Flags = bytearray | npt.NDArray[np.int64]
+"""Blocked flags per id (1 = blocked): a bytearray in the reference, a row of the kernel's cell array."""
 Move = tuple[int, int, int, int, int]
 """(direction, id offset, integer cost, corner offset a, corner offset b); corners 0 = none."""
 

@@ -30,7 +30,7 @@ def endless_search() -> None:
     search = FastDStarLite(grid, (1, 1), (n - 1, n - 1))
     backend = search.backend
     assert isinstance(backend, KernelBackend)
-    arrays = (*backend.values, *backend.queue)
+    arrays = backend.arrays()
     saved = [a.copy() for a in arrays]
     log = os.environ.get("MRD_TEST_RUN_LOG")
     if log:
