@@ -17,7 +17,8 @@ from collections.abc import Collection
 import numpy as np
 import numpy.typing as npt
 
-from mrd.dstar_lite import DStarBackend, DStarLite, Layout, Which
+from mrd.dstar_layout import DStarBackend, Layout, Which
+from mrd.dstar_lite import DStarLite
 from mrd.grid import Cell
 from mrd.moves import Heading, MoveModel, TieBreak
 

@@ -245,9 +245,9 @@ class MoveModel:
             if ca:
                 ok &= flat_free[ids + ca] & flat_free[ids + cb]
             legal.append(ok)
-        targets = [ids + off for off in table.offsets]
-        ok_t = np.stack(legal, axis=1).tolist() if legal else [[] for _ in range(h * w)]
-        tx = np.stack([(t % (w + 2) - 1) + (t // (w + 2) - 1) * w for t in targets], axis=1).tolist()
-        return tuple(
-            tuple(t for t, k in zip(row, oks, strict=True) if k) for row, oks in zip(tx, ok_t, strict=True)
-        )
+        ok = np.stack(legal, axis=1) if legal else np.zeros((h * w, 0), dtype=bool)
+        steps = [(DIRECTIONS[d][1] * w + DIRECTIONS[d][0]) for d in table.dirs.tolist()]
+        targets = np.arange(h * w, dtype=np.int64)[:, None] + np.asarray(steps, dtype=np.int64)[None, :]
+        flat = targets[ok].tolist()  # cell by cell, in direction order
+        ends = np.cumsum(ok.sum(axis=1)).tolist()
+        return tuple(tuple(flat[a:b]) for a, b in zip([0, *ends[:-1]], ends, strict=True))

@@ -261,55 +261,68 @@ def validate(
         robots = tuple(sorted(int(r) for r in vr[g]))
         out.append(Violation("vertex", int(vt[g[0]]), robots, ((int(vx[g[0]]), int(vy[g[0]])),)))
 
-    # --- moves from t to t + 1, reported at step t + 1 --------------------------------------------------
     if n_times >= 2:
-        src, dst = pos[:, :-1], pos[:, 1:]
-        both_inside = inside[:, :-1] & inside[:, 1:]
-        dx, dy = dst[:, :, 0] - src[:, :, 0], dst[:, :, 1] - src[:, :, 1]
-        adx, ady = np.abs(dx), np.abs(dy)
-        diagonal = both_inside & (adx == 1) & (ady == 1)
-        step_idx = time_idx[:, 1:]
-        move_robot = robot_idx[:, :-1]
-
-        rule = model if model is not None else _UNCHECKED_CORNERS
-        jump = both_inside & ~rule.is_step(dx, dy)
-        for r, t in zip(*np.nonzero(jump), strict=True):
-            out.append(Violation("jump", int(t) + 1, (int(r),), (_cell(src[r, t]), _cell(dst[r, t]))))
-
-        if rule.checks_corners:
-            rr, tt = np.nonzero(diagonal)
-            cut = rule.cuts_corner(blocked, src[rr, tt], dst[rr, tt])
-            for r, t in zip(rr[cut].tolist(), tt[cut].tolist(), strict=True):
-                out.append(Violation("corner_cutting", t + 1, (r,), (_cell(src[r, t]), _cell(dst[r, t]))))
-
-        # Swaps: group moves by (step, undirected edge); a group holding both directions is a swap.
-        moving = both_inside & ((dx != 0) | (dy != 0))
-        src_id = src[:, :, 1] * width + src[:, :, 0]
-        dst_id = dst[:, :, 1] * width + dst[:, :, 0]
-        m_step, m_robot = step_idx[moving], move_robot[moving]
-        m_src, m_dst = src_id[moving], dst_id[moving]
-        lo, hi, forward = np.minimum(m_src, m_dst), np.maximum(m_src, m_dst), m_src < m_dst
-        for g in _groups((m_step, lo, hi)):
-            fwd, rev = m_robot[g][forward[g]].tolist(), m_robot[g][~forward[g]].tolist()
-            for a0 in fwd:
-                for b0 in rev:
-                    a, b = min(a0, b0), max(a0, b0)
-                    t = int(m_step[g[0]]) - 1
-                    out.append(Violation("swap", t + 1, (a, b), (_cell(pos[a, t]), _cell(pos[a, t + 1]))))
-
-        # Diagonal crossings: group unit diagonal moves by (step, 2x2 square); opposite diagonals cross.
-        d_step, d_robot = step_idx[diagonal], move_robot[diagonal]
-        sq_x = np.minimum(src[:, :, 0], dst[:, :, 0])[diagonal]
-        sq_y = np.minimum(src[:, :, 1], dst[:, :, 1])[diagonal]
-        main_diag = (dx == dy)[diagonal]
-        for g in _groups((d_step, sq_x, sq_y)):
-            one, other = d_robot[g][main_diag[g]].tolist(), d_robot[g][~main_diag[g]].tolist()
-            for a0 in one:
-                for b0 in other:
-                    a, b = min(a0, b0), max(a0, b0)
-                    t = int(d_step[g[0]]) - 1
-                    cells = (_cell(pos[a, t]), _cell(pos[a, t + 1]), _cell(pos[b, t]), _cell(pos[b, t + 1]))
-                    out.append(Violation("diagonal_crossing", t + 1, (a, b), cells))
+        out.extend(_move_violations(pos, inside, blocked, model))
 
     out.sort(key=Violation.sort_key)
     return ValidationReport(tuple(out))
+
+
+def _move_violations(
+    pos: IntArray, inside: BoolArray, blocked: BoolArray, model: MoveModel | None
+) -> list[Violation]:
+    """The move kinds (jump, corner_cutting, swap, diagonal_crossing) of the moves from t to t + 1,
+    reported at step t + 1."""
+    out: list[Violation] = []
+    n_robots, n_times = pos.shape[0], pos.shape[1]
+    width = blocked.shape[1]
+    robot_idx = np.broadcast_to(np.arange(n_robots, dtype=np.int64)[:, None], (n_robots, n_times))
+    time_idx = np.broadcast_to(np.arange(n_times, dtype=np.int64)[None, :], (n_robots, n_times))
+    src, dst = pos[:, :-1], pos[:, 1:]
+    both_inside = inside[:, :-1] & inside[:, 1:]
+    dx, dy = dst[:, :, 0] - src[:, :, 0], dst[:, :, 1] - src[:, :, 1]
+    adx, ady = np.abs(dx), np.abs(dy)
+    diagonal = both_inside & (adx == 1) & (ady == 1)
+    step_idx = time_idx[:, 1:]
+    move_robot = robot_idx[:, :-1]
+
+    rule = model if model is not None else _UNCHECKED_CORNERS
+    jump = both_inside & ~rule.is_step(dx, dy)
+    for r, t in zip(*np.nonzero(jump), strict=True):
+        out.append(Violation("jump", int(t) + 1, (int(r),), (_cell(src[r, t]), _cell(dst[r, t]))))
+
+    if rule.checks_corners:
+        rr, tt = np.nonzero(diagonal)
+        cut = rule.cuts_corner(blocked, src[rr, tt], dst[rr, tt])
+        for r, t in zip(rr[cut].tolist(), tt[cut].tolist(), strict=True):
+            out.append(Violation("corner_cutting", t + 1, (r,), (_cell(src[r, t]), _cell(dst[r, t]))))
+
+    # Swaps: group moves by (step, undirected edge); a group holding both directions is a swap.
+    moving = both_inside & ((dx != 0) | (dy != 0))
+    src_id = src[:, :, 1] * width + src[:, :, 0]
+    dst_id = dst[:, :, 1] * width + dst[:, :, 0]
+    m_step, m_robot = step_idx[moving], move_robot[moving]
+    m_src, m_dst = src_id[moving], dst_id[moving]
+    lo, hi, forward = np.minimum(m_src, m_dst), np.maximum(m_src, m_dst), m_src < m_dst
+    for g in _groups((m_step, lo, hi)):
+        fwd, rev = m_robot[g][forward[g]].tolist(), m_robot[g][~forward[g]].tolist()
+        for a0 in fwd:
+            for b0 in rev:
+                a, b = min(a0, b0), max(a0, b0)
+                t = int(m_step[g[0]]) - 1
+                out.append(Violation("swap", t + 1, (a, b), (_cell(pos[a, t]), _cell(pos[a, t + 1]))))
+
+    # Diagonal crossings: group unit diagonal moves by (step, 2x2 square); opposite diagonals cross.
+    d_step, d_robot = step_idx[diagonal], move_robot[diagonal]
+    sq_x = np.minimum(src[:, :, 0], dst[:, :, 0])[diagonal]
+    sq_y = np.minimum(src[:, :, 1], dst[:, :, 1])[diagonal]
+    main_diag = (dx == dy)[diagonal]
+    for g in _groups((d_step, sq_x, sq_y)):
+        one, other = d_robot[g][main_diag[g]].tolist(), d_robot[g][~main_diag[g]].tolist()
+        for a0 in one:
+            for b0 in other:
+                a, b = min(a0, b0), max(a0, b0)
+                t = int(d_step[g[0]]) - 1
+                cells = (_cell(pos[a, t]), _cell(pos[a, t + 1]), _cell(pos[b, t]), _cell(pos[b, t + 1]))
+                out.append(Violation("diagonal_crossing", t + 1, (a, b), cells))
+    return out

@@ -60,7 +60,7 @@ def test_neighbours_follow_the_move_rule(w: int, h: int, seed: int, cut: bool, c
     rng = np.random.default_rng(seed)
     walls = rng.random((h, w)) < 0.3
     closed = walls | (rng.random((h, w)) < 0.15)
-    model = MoveModel("unit", cut, conn)  # type: ignore[arg-type]
+    model = MoveModel("unit", cut, 8 if conn == 8 else 4)
     got = model.neighbours(closed, walls)
     assert [list(nb) for nb in got] == _brute_neighbours(closed, walls, model)
     assert [list(nb) for nb in model.neighbours(walls)] == _brute_neighbours(walls, walls, model)

@@ -28,10 +28,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mrd.errors import MrdError
 from mrd.grid import Cell
-from mrd.moves import DIRECTIONS
+from mrd.moves import DIRECTIONS, MoveModel
 from mrd.planner import Planner
 from mrd.replay import WAIT_PLANNED as WAIT_PLANNED  # re-exported: the wait reason of a planned wait
 from mrd.replay import PathReplayer, PathRobot
@@ -118,18 +119,18 @@ _PYMAPF_ORDER = (0, 4, 6, 2, 7, 1, 5, 3)
 """``GridMap.neighbors``' order in mrd's direction numbers: N, S, W, E, then NW, NE, SW, SE."""
 
 
-def _pymapf_map(pymapf: Any, scenario: Scenario) -> Any:
-    """The scenario's map for pymapf: its public ``ExplicitGraph`` (usable anywhere a ``GridMap`` is)
-    holding exactly the moves of mrd's move model (``MoveModel.neighbours``: connectivity and corner
-    cutting), nodes ``(row, col)``; obstacles are blocked nodes, so bounds, ``is_free`` and ``free_cells``
-    (the solvers' horizon) are what a ``GridMap`` of the same map says.
+def _pymapf_map(pymapf: Any, blocked: npt.NDArray[np.bool_], model: MoveModel) -> Any:
+    """The map ``blocked`` (``[y, x]``, every real obstacle) for pymapf: its public ``ExplicitGraph``
+    (usable anywhere a ``GridMap`` is) holding exactly the moves of mrd's move model
+    (``MoveModel.neighbours``: connectivity and corner cutting), nodes ``(row, col)``; obstacles are
+    blocked nodes, so bounds, ``is_free`` and ``free_cells`` (the solvers' horizon) are what a
+    ``GridMap`` of the same map says.
 
     Each cell's neighbours are listed in ``GridMap.neighbors``' order, so pymapf's solvers break ties as
     they do on their own grid; without corner cutting the graph is the same as ``GridMap``'s.
     """
-    blocked = scenario.obstacles()
     w = blocked.shape[1]
-    neighbours = scenario.model.neighbours(blocked)
+    neighbours = model.neighbours(blocked)
     rank = {DIRECTIONS[d]: k for k, d in enumerate(_PYMAPF_ORDER)}
     adjacency: dict[tuple[int, int], list[tuple[int, int]]] = {}
     positions: dict[tuple[int, int], tuple[float, float]] = {}
@@ -160,13 +161,12 @@ def solve_with_pymapf(
     solver_name = ALGORITHMS[planner]
     diagonals = scenario.connectivity == 8
     heuristic = "chebyshev" if diagonals else "manhattan"
-    seed = scenario.seed if seed is None else seed
-    corner_cutting = diagonals and scenario.corner_cutting
-    grid = _pymapf_map(pm, scenario)
+    grid = _pymapf_map(pm, scenario.obstacles(), scenario.model)
     agents = [pm.Agent(r.id, (r.start[1], r.start[0]), (r.goal[1], r.goal[0])) for r in scenario.robots]
     info: dict[str, Any] = dict(
         planner=planner, solver=solver_name, heuristic=heuristic if solver_name == "prioritized" else "exact",
-        allow_diagonals=diagonals, corner_cutting=corner_cutting, time_limit=time_limit, seed=seed,
+        allow_diagonals=diagonals, corner_cutting=diagonals and scenario.corner_cutting,
+        time_limit=time_limit, seed=scenario.seed if seed is None else seed,
     )  # fmt: skip
 
     started = time.perf_counter()
@@ -181,10 +181,10 @@ def solve_with_pymapf(
     try:
         problem = pm.MAPFProblem(grid, agents, allow_diagonals=diagonals)
         if solver_name == "pibt":
-            solver = pm.PIBT(seed=seed, time_limit=time_limit)
+            solver = pm.PIBT(seed=info["seed"], time_limit=time_limit)
             solution = solver.solve(problem)  # an observer would make PIBT copy every path every step
         elif solver_name == "lacam":
-            solver = pm.LaCAM(time_limit=time_limit, seed=seed)
+            solver = pm.LaCAM(time_limit=time_limit, seed=info["seed"])
             solution = solver.solve(problem)  # likewise: LaCAM backtracks the whole plan per expansion
         else:
             solver = pm.PrioritizedPlanning(heuristic=heuristic)
