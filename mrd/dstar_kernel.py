@@ -1,14 +1,26 @@
 """The compiled inner loops of D* Lite (numba), over the flat layout of ``mrd.dstar_lite``.
 
-``FastDStarLite`` (``mrd.dstar_fast``) keeps its search state in numpy arrays and calls these functions;
-``mrd.dstar_lite.DStarLite`` is the readable reference they must match exactly: the same g and rhs values,
-the same expansions in the same order, the same next moves and ties (``tests/test_dstar_kernel.py``).
+``mrd.dstar_fast.KernelBackend`` keeps its search state in numpy arrays and calls these functions;
+``mrd.dstar_lite.PythonBackend`` is the readable reference they must match exactly: the same g and rhs
+values, the same expansions in the same order, the same next moves and ties (``tests/test_dstar_kernel.py``).
+
+The state travels packed in four int64 arrays, so every entry point takes a handful of parameters (and
+numba's dispatcher stays on its fast path for plain arrays, which tuples of arrays leave):
+
+* ``cells[C_*, id]``: per padded cell id its g, rhs, queued key (k1, k2), whether it is queued and
+  whether it is blocked;
+* ``moves[M_*, k]``: the move table (``mrd.moves.MoveTable``): id offset, integer cost, the two corner
+  offsets (0 = none) and the direction of move k;
+* ``heap[H_*, i]``: the binary heap of (k1, k2, id) with lazy deletion;
+* ``state[S_*]``: goal and start ids, km, the padded row stride, the height, the heuristic mode
+  (0 Manhattan, 1 Chebyshev, 2 octile), the straight and diagonal costs, then the heap size, the queue
+  size, the compaction count and the heap size that triggers a compaction (at most the heap's capacity,
+  so that a push always has room after one).
 
 Costs are exact integers (as in the reference); "infinite" is ``INF``, far above any path cost, and sums
 that involve it stay above it, so every comparison the reference makes with ``math.inf`` comes out the
-same. The priority queue is a binary heap of (k1, k2, id) with lazy deletion, like the reference's
-``heapq``: the vertex expanded next is the smallest (k1, k2, id) among queued vertices whatever the heap's
-internal order, so both pop the same sequence.
+same. The vertex expanded next is the smallest (k1, k2, id) among queued vertices whatever the heap's
+internal order, so the kernel and the reference's ``heapq`` pop the same sequence.
 
 Every function is compiled ``nogil=True``: they touch only integers and numpy arrays (no Python objects),
 so other threads of the process (a worker's watchdog) run while a search does.
@@ -22,11 +34,20 @@ from numba import njit
 
 INF = int(np.int64(1) << np.int64(62))
 I64 = npt.NDArray[np.int64]
-U8 = npt.NDArray[np.uint8]
+
+C_G, C_RHS, C_K1, C_K2, C_INQ, C_BLOCKED = range(6)
+CELL_ROWS = 6
+M_OFF, M_COST, M_CA, M_CB, M_DIR = range(5)
+H_K1, H_K2, H_ID = range(3)
+S_GOAL, S_START, S_KM, S_WP, S_HEIGHT, S_HMODE, S_SCALE, S_DIAG = range(8)
+S_HEAP, S_QSIZE, S_COMPACTIONS, S_COMPACT_AT = range(8, 12)
+STATE_SIZE = 12
 
 
 @njit(cache=True, nogil=True, inline="always")
-def heuristic(a: int, b: int, wp: int, hmode: int, scale: int, diag: int) -> int:
+def heuristic(a: int, b: int, hp: tuple[int, int, int, int]) -> int:
+    """``hp = (wp, hmode, scale, diag)``: the distance of ``mrd.dstar_lite.Layout.h``."""
+    wp, hmode, scale, diag = hp
     dx = abs(a % wp - b % wp)
     dy = abs(a // wp - b // wp)
     if hmode == 1:
@@ -38,149 +59,166 @@ def heuristic(a: int, b: int, wp: int, hmode: int, scale: int, diag: int) -> int
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _less(a1: int, a2: int, a3: int, b1: int, b2: int, b3: int) -> bool:
-    if a1 != b1:
-        return a1 < b1
-    if a2 != b2:
-        return a2 < b2
-    return a3 < b3
+def _hparams(state: I64) -> tuple[int, int, int, int]:
+    return (state[S_WP], state[S_HMODE], state[S_SCALE], state[S_DIAG])
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _swap(hk1: I64, hk2: I64, hs: I64, i: int, j: int) -> None:
-    hk1[i], hk1[j] = hk1[j], hk1[i]
-    hk2[i], hk2[j] = hk2[j], hk2[i]
-    hs[i], hs[j] = hs[j], hs[i]
+def legal(s: int, k: int, cells: I64, moves: I64) -> bool:
+    """May a robot on ``s`` take move ``k`` (target free, corners free where the model requires it)?"""
+    blocked = cells[C_BLOCKED]
+    if blocked[s + moves[M_OFF, k]]:
+        return False
+    ca = moves[M_CA, k]
+    return ca == 0 or not (blocked[s + ca] or blocked[s + moves[M_CB, k]])
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _sift_down(hk1: I64, hk2: I64, hs: I64, n: int, i: int) -> None:
+def _less(heap: I64, i: int, j: int) -> bool:
+    """Is heap entry i smaller than entry j, comparing (k1, k2, id)?"""
+    a, b = heap[H_K1, i], heap[H_K1, j]
+    if a != b:
+        return bool(a < b)
+    a, b = heap[H_K2, i], heap[H_K2, j]
+    if a != b:
+        return bool(a < b)
+    return bool(heap[H_ID, i] < heap[H_ID, j])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _swap(heap: I64, i: int, j: int) -> None:
+    heap[H_K1, i], heap[H_K1, j] = heap[H_K1, j], heap[H_K1, i]
+    heap[H_K2, i], heap[H_K2, j] = heap[H_K2, j], heap[H_K2, i]
+    heap[H_ID, i], heap[H_ID, j] = heap[H_ID, j], heap[H_ID, i]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sift_down(heap: I64, n: int, i: int) -> None:
     while True:
         left = 2 * i + 1
         if left >= n:
             return
         m = left
-        right = left + 1
-        if right < n and _less(hk1[right], hk2[right], hs[right], hk1[left], hk2[left], hs[left]):
-            m = right
-        if _less(hk1[m], hk2[m], hs[m], hk1[i], hk2[i], hs[i]):
-            _swap(hk1, hk2, hs, i, m)
+        if left + 1 < n and _less(heap, left + 1, left):
+            m = left + 1
+        if _less(heap, m, i):
+            _swap(heap, i, m)
             i = m
         else:
             return
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _heap_pop(hk1: I64, hk2: I64, hs: I64, meta: I64) -> None:
-    n = meta[0] - 1
-    meta[0] = n
-    if n > 0:
-        hk1[0], hk2[0], hs[0] = hk1[n], hk2[n], hs[n]
-        _sift_down(hk1, hk2, hs, n, 0)
+def _valid(heap: I64, i: int, cells: I64) -> bool:
+    """Is heap entry i live: its vertex queued with exactly this key?"""
+    s = heap[H_ID, i]
+    return bool(cells[C_INQ, s]) and cells[C_K1, s] == heap[H_K1, i] and cells[C_K2, s] == heap[H_K2, i]
 
 
 @njit(cache=True, nogil=True)
-def _compact(hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8) -> None:
+def _compact(heap: I64, cells: I64, state: I64) -> None:
     """Drop stale entries (and duplicates) and re-heapify: changes no pop order."""
-    meta[2] += 1
-    n = meta[0]
-    seen = np.zeros(inq.shape[0], dtype=np.uint8)
+    state[S_COMPACTIONS] += 1
+    seen = np.zeros(cells.shape[1], dtype=np.uint8)
     j = 0
-    for i in range(n):
-        s = hs[i]
-        if inq[s] and qk1[s] == hk1[i] and qk2[s] == hk2[i] and not seen[s]:
+    for i in range(state[S_HEAP]):
+        s = heap[H_ID, i]
+        if _valid(heap, i, cells) and not seen[s]:
             seen[s] = 1
-            hk1[j], hk2[j], hs[j] = hk1[i], hk2[i], s
+            for r in range(3):
+                heap[r, j] = heap[r, i]
             j += 1
-    meta[0] = j
+    state[S_HEAP] = j
     for i in range(j // 2 - 1, -1, -1):
-        _sift_down(hk1, hk2, hs, j, i)
+        _sift_down(heap, j, i)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def push(
-    s: int, k1: int, k2: int, hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8
-) -> None:
-    """meta = [heap size, queue size, compactions, heap size that triggers a compaction (at most the
-    heap's capacity, so that a push always has room after one)]."""
-    if not inq[s]:
-        inq[s] = 1
-        meta[1] += 1
-    elif qk1[s] == k1 and qk2[s] == k2:
+def push(s: int, k1: int, k2: int, cells: I64, heap: I64, state: I64) -> None:
+    """Queue ``s`` with key (k1, k2), or give it that key (a stale entry stays in the heap)."""
+    if not cells[C_INQ, s]:
+        cells[C_INQ, s] = 1
+        state[S_QSIZE] += 1
+    elif cells[C_K1, s] == k1 and cells[C_K2, s] == k2:
         return
-    qk1[s] = k1
-    qk2[s] = k2
-    if meta[0] >= meta[3]:
-        _compact(hk1, hk2, hs, meta, qk1, qk2, inq)
-    i = meta[0]
-    meta[0] = i + 1
-    hk1[i], hk2[i], hs[i] = k1, k2, s
+    cells[C_K1, s] = k1
+    cells[C_K2, s] = k2
+    if state[S_HEAP] >= state[S_COMPACT_AT]:
+        _compact(heap, cells, state)
+    i = state[S_HEAP]
+    state[S_HEAP] = i + 1
+    heap[H_K1, i], heap[H_K2, i], heap[H_ID, i] = k1, k2, s
     while i > 0:  # sift up
         p = (i - 1) // 2
-        if _less(hk1[i], hk2[i], hs[i], hk1[p], hk2[p], hs[p]):
-            _swap(hk1, hk2, hs, i, p)
+        if _less(heap, i, p):
+            _swap(heap, i, p)
             i = p
         else:
             break
 
 
 @njit(cache=True, nogil=True, inline="always")
-def top(hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8) -> bool:
+def top(cells: I64, heap: I64, state: I64) -> bool:
     """Index 0 holds the smallest valid entry afterwards; returns False when the queue is empty."""
-    while meta[0] > 0:
-        s = hs[0]
-        if inq[s] and qk1[s] == hk1[0] and qk2[s] == hk2[0]:
+    while state[S_HEAP] > 0:
+        if _valid(heap, 0, cells):
             return True
-        _heap_pop(hk1, hk2, hs, meta)
+        n = state[S_HEAP] - 1  # pop the stale top
+        state[S_HEAP] = n
+        if n > 0:
+            for r in range(3):
+                heap[r, 0] = heap[r, n]
+            _sift_down(heap, n, 0)
     return False
 
 
 @njit(cache=True, nogil=True, inline="always")
-def update_vertex(
-    s: int, g: I64, rhs: I64, start: int, km: int, wp: int, hmode: int, scale: int, diag: int,
-    hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8,
-) -> None:  # fmt: skip
-    gs, r = g[s], rhs[s]
-    if gs != r:
-        m = gs if gs < r else r
-        push(s, m + heuristic(start, s, wp, hmode, scale, diag) + km, m, hk1, hk2, hs, meta, qk1, qk2, inq)
-    elif inq[s]:
-        inq[s] = 0
-        meta[1] -= 1
+def _dequeue(s: int, cells: I64, state: I64) -> None:
+    if cells[C_INQ, s]:
+        cells[C_INQ, s] = 0
+        state[S_QSIZE] -= 1
 
 
 @njit(cache=True, nogil=True, inline="always")
-def succ_min(s: int, g: I64, blocked: U8, offs: I64, costs: I64, ca: I64, cb: I64) -> int:
-    if blocked[s]:
+def update_vertex(s: int, cells: I64, heap: I64, state: I64, hp: tuple[int, int, int, int]) -> None:
+    gs, r = cells[C_G, s], cells[C_RHS, s]
+    if gs != r:
+        m = gs if gs < r else r
+        push(s, m + heuristic(state[S_START], s, hp) + state[S_KM], m, cells, heap, state)
+    else:
+        _dequeue(s, cells, state)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def succ_min(s: int, cells: I64, moves: I64) -> int:
+    """min over legal successors s' of c(s, s') + g(s'): the right-hand side of eq. (2)."""
+    if cells[C_BLOCKED, s]:
         return INF
+    g = cells[C_G]
     best = INF
-    for k in range(offs.shape[0]):
-        t = s + offs[k]
-        if blocked[t] or (ca[k] != 0 and (blocked[s + ca[k]] or blocked[s + cb[k]])):
+    for k in range(moves.shape[1]):
+        t = s + moves[M_OFF, k]
+        if not legal(s, k, cells, moves) or g[t] >= INF:
             continue
-        if g[t] >= INF:
-            continue
-        v = costs[k] + g[t]
-        if v < best:
-            best = v
+        val = moves[M_COST, k] + g[t]
+        if val < best:
+            best = val
     return best
 
 
 @njit(cache=True, nogil=True)
-def repair(
-    pending: I64, g: I64, rhs: I64, blocked: U8, offs: I64, costs: I64, ca: I64, cb: I64, goal: int,
-    start: int, km: int, wp: int, height: int, hmode: int, scale: int, diag: int,
-    hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8,
-) -> None:  # fmt: skip
+def repair(pending: I64, cells: I64, moves: I64, heap: I64, state: I64) -> None:
     """The rhs repair of ``DStarLite.update`` for the changed cells ``pending`` (km already bumped)."""
-    nb = offs.shape[0]
+    goal, wp, height = state[S_GOAL], state[S_WP], state[S_HEIGHT]
+    hp = _hparams(state)
+    nb = moves.shape[1]
     cand = np.empty(pending.shape[0] * (nb + 1), dtype=np.int64)
     j = 0
     for s in pending:
         cand[j] = s
         j += 1
         for k in range(nb):
-            cand[j] = s + offs[k]
+            cand[j] = s + moves[M_OFF, k]
             j += 1
     for u in np.unique(cand[:j]):
         row = u // wp
@@ -188,87 +226,74 @@ def repair(
         if row == 0 or row == height + 1 or col == 0 or col == wp - 1:
             continue
         if u != goal:
-            rhs[u] = succ_min(u, g, blocked, offs, costs, ca, cb)
-        update_vertex(u, g, rhs, start, km, wp, hmode, scale, diag, hk1, hk2, hs, meta, qk1, qk2, inq)
+            cells[C_RHS, u] = succ_min(u, cells, moves)
+        update_vertex(u, cells, heap, state, hp)
 
 
 @njit(cache=True, nogil=True)
-def compute_shortest_path(
-    g: I64, rhs: I64, blocked: U8, offs: I64, costs: I64, ca: I64, cb: I64, goal: int, start: int, km: int,
-    wp: int, hmode: int, scale: int, diag: int,
-    hk1: I64, hk2: I64, hs: I64, meta: I64, qk1: I64, qk2: I64, inq: U8,
-) -> int:  # fmt: skip
-    """ComputeShortestPath of the optimized D* Lite (as ``DStarLite.compute_shortest_path``)."""
+def compute_shortest_path(cells: I64, moves: I64, heap: I64, state: I64) -> int:
+    """ComputeShortestPath of the optimized D* Lite (as ``PythonBackend.compute``)."""
+    g, rhs, blocked = cells[C_G], cells[C_RHS], cells[C_BLOCKED]
+    goal, start, km = state[S_GOAL], state[S_START], state[S_KM]
+    hp = _hparams(state)
     expanded = 0
-    nb = offs.shape[0]
     while True:
-        if not top(hk1, hk2, hs, meta, qk1, qk2, inq):
+        if not top(cells, heap, state):
             break
         gs, rs = g[start], rhs[start]
         ms = gs if gs < rs else rs
-        k1, k2, u = hk1[0], hk2[0], hs[0]
+        k1, k2, u = heap[H_K1, 0], heap[H_K2, 0], heap[H_ID, 0]
         sk1 = ms + km if ms < INF else INF
         if not (k1 < sk1 or (k1 == sk1 and k2 < ms) or rs > gs):
             break
         gu, ru = g[u], rhs[u]
         mu = gu if gu < ru else ru
-        n1 = mu + heuristic(start, u, wp, hmode, scale, diag) + km
+        n1 = mu + heuristic(start, u, hp) + km
         if k1 < n1 or (k1 == n1 and k2 < mu):
-            push(u, n1, mu, hk1, hk2, hs, meta, qk1, qk2, inq)
+            push(u, n1, mu, cells, heap, state)
             continue
         expanded += 1
-        if gu > ru:
+        overconsistent = gu > ru
+        if overconsistent:
             g[u] = ru
-            if inq[u]:
-                inq[u] = 0
-                meta[1] -= 1
-            if blocked[u]:
-                continue
-            for k in range(nb):
-                s = u + offs[k]
-                if blocked[s] or (ca[k] != 0 and (blocked[u + ca[k]] or blocked[u + cb[k]])):
-                    continue
-                if s != goal:
-                    v = costs[k] + ru
-                    if v < rhs[s]:
-                        rhs[s] = v
-                update_vertex(s, g, rhs, start, km, wp, hmode, scale, diag, hk1, hk2, hs, meta, qk1, qk2, inq)
+            _dequeue(u, cells, state)
         else:
             g[u] = INF
-            if not blocked[u]:
-                for k in range(nb):
-                    s = u + offs[k]
-                    if blocked[s] or (ca[k] != 0 and (blocked[u + ca[k]] or blocked[u + cb[k]])):
-                        continue
-                    if s != goal and rhs[s] == costs[k] + gu:
-                        rhs[s] = succ_min(s, g, blocked, offs, costs, ca, cb)
-                    update_vertex(
-                        s, g, rhs, start, km, wp, hmode, scale, diag, hk1, hk2, hs, meta, qk1, qk2, inq
-                    )
-            update_vertex(u, g, rhs, start, km, wp, hmode, scale, diag, hk1, hk2, hs, meta, qk1, qk2, inq)
+        if not blocked[u]:  # only the goal can be blocked and overconsistent: it has no in-edges
+            for k in range(moves.shape[1]):
+                if not legal(u, k, cells, moves):
+                    continue
+                s = u + moves[M_OFF, k]
+                if s != goal:
+                    if overconsistent:
+                        val = moves[M_COST, k] + ru
+                        if val < rhs[s]:
+                            rhs[s] = val
+                    elif rhs[s] == moves[M_COST, k] + gu:
+                        rhs[s] = succ_min(s, cells, moves)
+                update_vertex(s, cells, heap, state, hp)
+        if not overconsistent:
+            update_vertex(u, cells, heap, state, hp)
     return expanded
 
 
 @njit(cache=True, nogil=True)
-def argmin(
-    s: int, g: I64, blocked: U8, offs: I64, costs: I64, ca: I64, cb: I64, dirs: I64, order: I64
-) -> tuple[int, int]:
+def argmin(s: int, cells: I64, moves: I64, order: I64) -> tuple[int, int]:
     """The successor of ``s`` minimising c + g, ties by ``order`` (directions); -1 when none."""
-    nb = offs.shape[0]
+    g = cells[C_G]
     best = INF
     vals = np.full(8, INF, dtype=np.int64)
     tgt = np.full(8, -1, dtype=np.int64)
-    for k in range(nb):
-        t = s + offs[k]
-        if blocked[t] or (ca[k] != 0 and (blocked[s + ca[k]] or blocked[s + cb[k]])):
+    for k in range(moves.shape[1]):
+        t = s + moves[M_OFF, k]
+        if not legal(s, k, cells, moves) or g[t] >= INF:
             continue
-        if g[t] >= INF:
-            continue
-        v = costs[k] + g[t]
-        vals[dirs[k]] = v
-        tgt[dirs[k]] = t
-        if v < best:
-            best = v
+        val = moves[M_COST, k] + g[t]
+        d = moves[M_DIR, k]
+        vals[d] = val
+        tgt[d] = t
+        if val < best:
+            best = val
     if best >= INF:
         return -1, -1
     for d in order:
@@ -278,42 +303,18 @@ def argmin(
 
 
 @njit(cache=True, nogil=True)
-def path(
-    s: int, goal: int, heading: int, limit: int, g: I64, blocked: U8, offs: I64, costs: I64, ca: I64,
-    cb: I64, dirs: I64, orders: I64,
-) -> I64:  # fmt: skip
-    """Cell ids of the greedy path from ``s`` (included) towards ``goal``, at most ``limit`` of them;
+def path(s: int, heading: int, limit: int, cells: I64, moves: I64, state: I64, orders: I64) -> I64:
+    """Cell ids of the greedy path from ``s`` (included) towards the goal, at most ``limit`` of them;
     ``orders[h]`` is the tie-break order for heading h (row 8: no heading), the heading following the path."""
+    goal = state[S_GOAL]
     out = np.empty(limit, dtype=np.int64)
     out[0] = s
     n = 1
     while s != goal and n < limit:
-        t, d = argmin(s, g, blocked, offs, costs, ca, cb, dirs, orders[heading])
+        t, d = argmin(s, cells, moves, orders[heading])
         if t < 0:
             break
         s, heading = t, d
         out[n] = s
         n += 1
     return out[:n]
-
-
-@njit(cache=True, nogil=True)
-def bfs(goal: int, ptr: I64, idx: I64, unreachable: int) -> I64:
-    """Breadth-first moves to ``goal`` over a CSR neighbour list (``mrd.lacam.JointGraph``)."""
-    n = ptr.shape[0] - 1
-    dist = np.full(n, unreachable, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int64)
-    dist[goal] = 0
-    queue[0] = goal
-    head, tail = 0, 1
-    while head < tail:
-        s = queue[head]
-        head += 1
-        ds = dist[s] + 1
-        for j in range(ptr[s], ptr[s + 1]):
-            t = idx[j]
-            if dist[t] == unreachable:
-                dist[t] = ds
-                queue[tail] = t
-                tail += 1
-    return dist

@@ -11,7 +11,7 @@ import pytest
 MRD = Path(__file__).resolve().parents[1] / "mrd"
 CORE = [
     "auv", "conflicts", "dstar_fast", "dstar_kernel", "dstar_lite", "escape", "escape_plans", "escape_view",
-    "events", "grid", "lacam",
+    "dstar_layout", "dstar_python", "events", "grid", "joint_bfs", "lacam",
     "moves", "mrdstar", "naive", "plan_formats", "planner", "planner_base", "replay", "robot", "scenario",
     "schema", "schema_types", "settings", "simulate", "validate",
 ]  # fmt: skip
