@@ -86,3 +86,23 @@ def test_the_layer_check_sees_a_forbidden_import(tmp_path: Path, monkeypatch: py
         assert _layer_violations("mrd.analysis") == [
             f"mrd.analysis.upward imports {'mrd.cli.run' if i == 0 else 'mrd.batch.frames'}"
         ]
+
+
+SIZE_LIMITS = {"module": 500, "function": 80}
+"""Issue 22's rooms: no module in mrd/, recorders/ or analysis/ over 500 lines, no function over 80."""
+
+
+def test_modules_and_functions_stay_small() -> None:
+    root = MRD.parent
+    too_big: list[str] = []
+    for folder in ("mrd", "recorders", "analysis"):
+        for path in sorted((root / folder).rglob("*.py")):
+            text = path.read_text()
+            if text.count("\n") > SIZE_LIMITS["module"]:
+                too_big.append(f"{path.relative_to(root)}: {text.count(chr(10))} lines")
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    length = (node.end_lineno or node.lineno) - node.lineno + 1
+                    if length > SIZE_LIMITS["function"]:
+                        too_big.append(f"{path.relative_to(root)}:{node.lineno} {node.name}: {length} lines")
+    assert not too_big, too_big
