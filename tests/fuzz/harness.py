@@ -20,6 +20,7 @@ Outcome classes (``Outcome.kind``):
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import os
@@ -30,6 +31,8 @@ import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from tests.fuzz.forkserver import ForkServer
 
 OK_KINDS = ("success", "clean-error")
 
@@ -143,21 +146,31 @@ def classify(code: object, stderr: str, escaped: BaseException | None) -> tuple[
     return "bad-exit", f"exit {code!r}: {stderr[-2000:]}"
 
 
+_SERVER = ForkServer()
+atexit.register(_SERVER.close)
+XCPU_EXIT = 128 + signal.SIGXCPU
+
+
 def run_case(
     case: Case, folder: Path, time_limit: float = 20.0, memory_limit: int = 1 << 30,
     wall_limit: float | None = None,
 ) -> Outcome:  # fmt: skip
-    """Run ``mrd <argv>`` in-process in ``folder``; ``time_limit`` is in CPU seconds."""
+    """Run ``mrd <argv>`` in ``folder``; ``time_limit`` is in CPU seconds. In-process, except the commands
+    the product runs in a forked child (``mrd.crash_guard``): those go through the fork server, as the
+    product runs them."""
+    from mrd import crash_guard
     from mrd.cli import main
 
     argv = materialize(case, folder)
+    wall = default_wall_limit(time_limit) if wall_limit is None else wall_limit
+    if crash_guard.wanted(argv):
+        return _run_guarded(argv, folder, time_limit, memory_limit, wall)
     out, err = io.StringIO(), io.StringIO()
     code: object = None
     escaped: BaseException | None = None
     cwd = os.getcwd()
     t0 = time.perf_counter()
     cpu0 = time.process_time()
-    wall = default_wall_limit(time_limit) if wall_limit is None else wall_limit
     watch = _MemoryWatch(memory_limit)
     try:
         os.chdir(folder)
@@ -183,6 +196,20 @@ def run_case(
         return Outcome("memory", None, err.getvalue(), f"RSS grew {growth >> 20} MiB", seconds, growth)
     kind, detail = classify(code, err.getvalue(), escaped)
     return Outcome(kind, code if isinstance(code, int) else None, err.getvalue(), detail, seconds, growth)
+
+
+def _run_guarded(argv: list[str], folder: Path, time_limit: float, memory_limit: int, wall: float) -> Outcome:
+    """One case through ``crash_guard.run_forked`` in the fork server (tests/fuzz/forkserver.py)."""
+    r = _SERVER.run(argv, folder, time_limit, wall)
+    if r.timed_out or r.code == XCPU_EXIT:
+        detail = f"over {time_limit} CPU s or {wall} wall s ({r.seconds:.1f} s)"
+        return Outcome("hang", None, r.stderr, detail, r.seconds, r.peak)
+    if r.peak > memory_limit:
+        return Outcome("memory", None, r.stderr, f"peak RSS grew {r.peak >> 20} MiB", r.seconds, r.peak)
+    if r.code < 0:
+        return Outcome("bad-exit", None, r.stderr, f"killed by signal {-r.code}", r.seconds, r.peak)
+    kind, detail = classify(r.code, r.stderr, None)
+    return Outcome(kind, r.code, r.stderr, detail, r.seconds, r.peak)
 
 
 def warm_up(folder: Path) -> None:
