@@ -1,12 +1,15 @@
 """Run the fuzz cases of recording-reading commands as the product runs them: through ``mrd.crash_guard``.
 
 ``mrd analyze|compare|plot`` fork before Rerun is imported, because the Rerun SDK can abort the process on
-a damaged file (a Rust panic) and a process that has imported Rerun (it starts threads) cannot fork
-safely. The fuzz harness has imported Rerun (it records its own base recordings), so it cannot run those
-commands in-process (an abort would kill the harness) nor fork itself. This server is a separate process
-that has imported everything those commands need *except* Rerun; for each case it forks a child that runs
-the real ``crash_guard.run_forked(cli_main)``, so a case costs a fork and Rerun's import (~0.3 s), not a
-whole interpreter start.
+a damaged file (a Rust panic). The fuzz harness cannot run those commands in-process (an abort would kill
+the harness). This server is a separate process that has imported what those commands need; for each
+case it forks a child that runs the real ``crash_guard.run_forked(cli_main)``, so a case costs a fork and
+the command's own work (0.3 s of CPU per case instead of 1.0 s with a fresh import of Rerun).
+
+A harness-only shortcut, unlike the product: the server has imported Rerun before it forks. Importing
+Rerun starts threads, and a fork after that is safe only if the child needs none of them; the SDK's reader
+starts its runtime on first use (checked: 20 of 20 forked analyses, and the fuzz's long runs). If that ever
+changes, the cases hang and fail as ``hang``, never silently.
 
 Bounds: the CPU limit is ``RLIMIT_CPU`` in the child (inherited by the guard's own child; SIGXCPU is a
 "hang"), the wall backstop is a kill of the child's process group, and the memory bound is read from the
@@ -78,8 +81,9 @@ def _serve() -> None:
     import warnings
 
     warnings.simplefilter("ignore")
-    # what analyze, compare and plot import, Rerun excepted (importing it starts threads)
+    # what analyze, compare and plot import (see the module docstring on Rerun)
     import matplotlib
+    import rerun  # noqa: F401
 
     matplotlib.use("Agg")
     import mrd.analysis.plot
@@ -88,7 +92,6 @@ def _serve() -> None:
     from mrd import crash_guard, parent_death
     from mrd.cli import main as cli_main
 
-    assert "rerun" not in sys.modules, "the fork server must not import Rerun"
     base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss << 10
     for line in sys.stdin:
         req: dict[str, Any] = json.loads(line)
