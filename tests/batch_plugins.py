@@ -6,7 +6,8 @@ without a real planner bug:
 
 * ``test-slow``: sleeps ``MRD_TEST_SLOW_DELAY`` seconds (default 0.1) per step; otherwise a normal run.
 * ``test-raise``: raises ``RuntimeError`` at step 1.
-* ``test-sleep``: sleeps 0.4 s per step (goes past a short ``time_limit`` between steps).
+* ``test-sleep``: sleeps ``MRD_TEST_SLEEP_SECONDS`` (default 0.4) per step (goes past a short
+  ``time_limit`` between steps).
 * ``test-hang``: sleeps an hour inside step 0 (only the driver's hard guard can stop it).
 * ``test-kill``: kills its own worker process with ``os._exit(17)`` at step 0.
 
@@ -46,7 +47,7 @@ class _Faulty(NaivePlanner):
         elif b == "raise" and step == 1:
             raise RuntimeError("boom from test-raise")
         elif b == "sleep":
-            time.sleep(0.4)
+            time.sleep(float(os.environ.get("MRD_TEST_SLEEP_SECONDS", "0.4")))
         elif b == "hang":
             time.sleep(3600)
         elif b == "kill":

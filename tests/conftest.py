@@ -19,6 +19,13 @@ from typing import Any
 
 PR_SET_PDEATHSIG = 1
 
+# A test run started in the background by a non-interactive shell (`cmd &`, nohup, some CI runners)
+# inherits SIGINT ignored, and so would every process it starts: the Ctrl-C tests would then see their
+# SIGINT ignored and the command run to the end. Handled here (a caught signal is reset to the default on
+# exec), every child starts as under an interactive shell.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 
 def _death_signal() -> None:
     """In the child, before exec: SIGKILL when the parent (the test process) dies."""

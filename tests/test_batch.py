@@ -433,7 +433,7 @@ def test_killed_batch_resumes_without_redoing_finished_runs(tmp_path: Path) -> N
         env=e,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=900,  # a backstop: the resumed batch takes minutes on a saturated machine
     )
     assert r.returncode == 0, r.stdout + r.stderr
     df = load_results(out)
@@ -505,14 +505,17 @@ def test_workers_exit_when_the_driver_alone_is_killed(tmp_path: Path) -> None:
 
 
 # ---- faults --------------------------------------------------------------------------------------------
-def test_failing_runs_are_isolated_and_reported(tmp_path: Path) -> None:
+def test_failing_runs_are_isolated_and_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the limit is wall time (the product's); 4 s leaves the two real runs room on a saturated machine,
+    # and test-sleep's first step alone (6 s) goes past it
+    monkeypatch.setenv("MRD_TEST_SLEEP_SECONDS", "6")
     spec = write_spec(
         tmp_path,
         """\
         scenarios = ["paper/cst1-ne"]
         planners = ["test-kill", "test-hang", "naive", "test-raise", "test-sleep", "mrdstar"]
         plugins = ["tests.batch_plugins"]
-        time_limit = 1.0
+        time_limit = 4.0
         detail = "summary"
     """,
     )
@@ -525,7 +528,7 @@ def test_failing_runs_are_isolated_and_reported(tmp_path: Path) -> None:
     assert "RuntimeError: boom from test-raise" in df.loc["test-raise", "error"]
     assert "batch_plugins.py" in df.loc["test-raise", "traceback"]
     assert df.loc["test-sleep", "status"] == "timeout"
-    assert "time limit of 1 s" in df.loc["test-sleep", "error"]
+    assert "time limit of 4 s" in df.loc["test-sleep", "error"]
     assert df.loc["test-hang", "status"] == "timeout"
     assert "worker was killed" in df.loc["test-hang", "error"]
     assert df.loc["test-kill", "status"] == "crashed"
