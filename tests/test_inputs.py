@@ -154,7 +154,8 @@ def test_the_planner_help_lists_the_registry_and_plugins(command: str) -> None:
             break
         text += x.strip() if text.endswith("-") else " " + x.strip()
     listed = text.split("One of:")[1].split("(plugins")[0]
-    assert [n.strip() for n in listed.split(",")] == sorted([*PLANNERS, *PLUGIN_PLANNERS])
+    # a set: another test in this process may already have registered the plugins into PLANNERS
+    assert [n.strip() for n in listed.split(",")] == sorted({*PLANNERS, *PLUGIN_PLANNERS})
 
 
 def test_the_command_line_checks_a_setting_by_the_same_rule() -> None:

@@ -36,9 +36,10 @@ def test_the_paper_colours_come_first() -> None:
 
 def test_viewer_and_plot_use_the_one_palette() -> None:
     import mrd.analysis.plot as plot_module
-    import mrd.recorders.rerun_recorder as recorder_module
+    import mrd.recorders.channels as channels_module
+    import mrd.recorders.static_entities as static_module
 
-    for module in (plot_module, recorder_module):
+    for module in (plot_module, channels_module, static_module):  # the recorder's colours live in these
         src = Path(module.__file__ or "").read_text()
         assert "palette." in src or "from mrd.palette import" in src
         assert "#e6194b" not in src  # no copy of the colours
