@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 import typer
 
+from mrd import memory
 from mrd.ascii_map import parse_ascii
 from mrd.cli import app
 from mrd.cli.common import connectivity_option, setting_check
@@ -157,6 +158,7 @@ def path_command(
         if start is not None or goal is not None:
             raise MrdError("give either --scen or --start/--goal, not both")
         grid = load_grid(map_file)
+        memory.check(grid.width * grid.height, 1, "the path search")
         _solve_scen(grid, scen, rows, model, json_out)
         return
     if rows is not None:
@@ -171,6 +173,7 @@ def path_command(
         )
         raise MrdError(f"missing {missing} (or give --scen SCEN)")
     grid = load_grid(map_file)
+    memory.check(grid.width * grid.height, 1, "the path search")  # one robot's search (mrd.memory)
     _solve_one(grid, start.cell, goal.cell, model, json_out)
 
 
