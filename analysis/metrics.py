@@ -21,8 +21,8 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
-from functools import lru_cache
 from typing import Any, cast
 
 import numpy as np
@@ -94,8 +94,37 @@ def field_settings(settings: Settings | None) -> tuple[bool, int]:
 
 
 # ---- single-robot optimum on the true map -------------------------------------------------------------
-@lru_cache(maxsize=256)
+FIELD_CACHE_BYTES = 256 << 20
+"""Distance fields kept across runs (least recently used first out): bounded in bytes, not entries, since
+one field of an 8192x8192 map alone is 512 MiB; a field larger than the bound is computed and not kept."""
+_FieldKey = tuple[bytes, int, int, tuple[int, int], bool, int]
+_fields: OrderedDict[_FieldKey, npt.NDArray[np.float64]] = OrderedDict()
+_field_bytes = 0
+
+
 def _distance_field_cached(
+    blocked_bytes: bytes, height: int, width: int, goal: tuple[int, int], corner_cutting: bool,
+    connectivity: int,
+) -> npt.NDArray[np.float64]:  # fmt: skip
+    """:func:`_distance_field` through the byte-bounded cache (the key holds the map's mask bytes too)."""
+    global _field_bytes
+    key = (blocked_bytes, height, width, goal, corner_cutting, connectivity)
+    hit = _fields.get(key)
+    if hit is not None:
+        _fields.move_to_end(key)
+        return hit
+    field = _distance_field(*key)
+    size = field.nbytes + len(blocked_bytes)
+    if size <= FIELD_CACHE_BYTES:
+        while _fields and _field_bytes + size > FIELD_CACHE_BYTES:
+            (old_mask, *_), old = _fields.popitem(last=False)
+            _field_bytes -= old.nbytes + len(old_mask)
+        _fields[key] = field
+        _field_bytes += size
+    return field
+
+
+def _distance_field(
     blocked_bytes: bytes,
     height: int,
     width: int,
