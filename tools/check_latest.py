@@ -22,7 +22,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LOCK = ROOT / "requirements" / "ci.lock"
-DEV_TOOLS = ("pytest", "hypothesis", "ruff", "mypy", "uv", "scipy")
+DEV_TOOLS = ("pytest", "pytest-xdist", "hypothesis", "ruff", "mypy", "uv", "scipy")
 PIN = re.compile(r"^([A-Za-z0-9_.\-]+)==([^\s;]+)")
 
 
@@ -79,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         results = {
             "ruff": _run("ruff", [py, "-m", "ruff", "check", "."], env),
             "mypy": _run("mypy", [py, "tools/typecheck.py"], env),
-            "pytest": _run("pytest", [py, "-m", "pytest", *args.pytest_args], env),
+            # the README's test command (one worker per CPU), plus any given arguments
+            "pytest": _run("pytest", [py, "-m", "pytest", "-n", "auto", *args.pytest_args], env),
         }
     print("\nsummary: " + ", ".join(f"{k} {'passed' if v else 'FAILED'}" for k, v in results.items()))
     return 0 if all(results.values()) else 1
