@@ -6,7 +6,6 @@ Ctrl-C, a full disk) leaves no file under the final name.
 
 from __future__ import annotations
 
-import contextlib
 import importlib.util
 import ipaddress
 import os
@@ -23,7 +22,7 @@ from typing import Annotated, Any
 
 import typer
 
-from mrd import schema
+from mrd import parent_death, schema
 from mrd.cli import app, fail
 from mrd.cli.common import (
     AgentsOption,
@@ -345,10 +344,7 @@ def view_command(
 
 def _die_with_parent() -> None:
     """In the viewer's process, before it starts (Linux): get SIGTERM when mrd dies, even by SIGKILL."""
-    import ctypes
-
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    parent_death.die_with_parent(signal.SIGTERM)
 
 
 def run_viewer(cmd: list[str], env: dict[str, str]) -> int:
