@@ -4,7 +4,6 @@ column, whose status never says `solved` for a run with collisions (`--wide` has
 from __future__ import annotations
 
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -12,14 +11,15 @@ import pandas as pd
 from mrd.analysis import names as n
 from mrd.analysis.report import compact_table
 
-CLI = [sys.executable, "-c", "from mrd.cli import main; main()"]
+from tests import cli_server
+
 LONGEST = ["paper/five-robots-one-cell", "paper/five-robots-100x100", "paper/three-robots-choke",
            "paper/crowding-fig38"]  # fmt: skip
 """The paper batch's longest scenario names (the widest rows of its table)."""
 
 
 def mrd(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=900)
+    return cli_server.run(list(args), timeout=900)
 
 
 def rows_of(table: str) -> list[dict[str, str]]:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import textwrap
 from itertools import pairwise
 from pathlib import Path
@@ -20,13 +19,13 @@ from mrd.batch.runner import run_batch
 from mrd.batch.spec import SpecError, load_spec
 from mrd.scenario_files import load_scenario
 from mrd.simulate import iter_run
+from tests import cli_server
 
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"
-CLI = [sys.executable, "-c", "from mrd.cli import main; main()"]
 
 
 def mrd(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=600)
+    return cli_server.run(list(args), timeout=600)
 
 
 def steps_of(trajectory: list[list[int]]) -> list[int]:

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import contextlib
 import os
-import resource
-import signal
 import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from tests import cli_server
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-c", "from mrd.cli import main; main()"]
@@ -31,14 +31,7 @@ def _env() -> dict[str, str]:
 
 
 def _mrd(args: list[str], fsize: int | None = None) -> subprocess.CompletedProcess[str]:
-    def limit() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
-
-    return subprocess.run(
-        [*CLI, *args], env=_env(), capture_output=True, text=True, timeout=300,
-        preexec_fn=limit if fsize is not None else None,
-    )  # fmt: skip
+    return cli_server.run(args, env=_env(), timeout=300, fsize=fsize)
 
 
 def _one_error(r: subprocess.CompletedProcess[str]) -> str:

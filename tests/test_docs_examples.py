@@ -17,6 +17,7 @@ How a fenced block is treated:
 
 from __future__ import annotations
 
+import atexit
 import doctest
 import os
 import re
@@ -24,11 +25,14 @@ import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
 import pytest
+
+from tests import cli_server
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -105,15 +109,21 @@ planners = ["mrdstar", "naive"]
 """
 
 
+@cache
 def _env() -> dict[str, str]:
+    """This interpreter's ``mrd``, as the warm test server's shim (``tests/cli_server.py``: the same
+    command without its imports on every call) when that can run it, else the real one."""
+    folder = tempfile.mkdtemp(prefix="mrd-docs-bin-")
+    atexit.register(shutil.rmtree, folder, True)
+    shim, extra = cli_server.shim_dir(Path(folder))
     bin_dir = str(Path(sys.executable).parent)
-    return {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+    path = os.pathsep.join([*([str(shim)] if extra else []), bin_dir, os.environ.get("PATH", "")])
+    return {**os.environ, **extra, "PATH": path,
             "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}  # fmt: skip
 
 
 def _mrd(folder: Path, *args: str) -> None:
-    cmd = [sys.executable, "-m", "mrd", *args]
-    r = subprocess.run(cmd, cwd=folder, env=_env(), capture_output=True, text=True, timeout=900)
+    r = cli_server.run(list(args), cwd=folder, env=_env(), timeout=900)
     assert r.returncode == 0, (args, r.stdout[-2000:], r.stderr[-2000:])
 
 
@@ -166,8 +176,7 @@ def _run_shell(ex: Example, folder: Path) -> None:
 @cache
 def _help(command: str) -> str:
     args = [command, "--help"] if command else ["--help"]
-    r = subprocess.run([sys.executable, "-m", "mrd", *args], env=_env(), capture_output=True, text=True,
-                       timeout=300)  # fmt: skip
+    r = cli_server.run(args, env=_env(), timeout=300)
     assert r.returncode == 0, (command, r.stderr)
     return r.stdout
 

@@ -11,7 +11,6 @@ import json
 import os
 import re
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -33,14 +32,14 @@ from mrd.plan_formats import (
     parse_tracker_json,
 )
 from mrd.validate import validate
+from tests import cli_server
 
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"
-CLI = [sys.executable, "-c", "from mrd.cli import main; main()"]
 Cell = tuple[int, int]
 
 
 def mrd(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+    return cli_server.run(list(args), cwd=cwd, timeout=600)
 
 
 def one_error(out: subprocess.CompletedProcess[str]) -> str:

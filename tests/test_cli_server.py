@@ -1,0 +1,66 @@
+"""The warm test CLI (``tests/cli_server.py``) must answer exactly as a fresh ``mrd`` process does, or the
+tests that use it would check something else than the product."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests import cli_server
+
+CASES = [
+    ["--version"],
+    ["analyze", "/nonexistent.rrd"],
+    ["run", "paper/demo", "--json"],
+    ["record", "paper/demo", "-o", "demo.rrd"],
+    ["analyze", "demo.rrd", "--format", "json"],
+    ["run", "paper/demo", "--max-steps", "nope"],
+    ["scenarios"],
+]
+
+
+def test_warm_calls_answer_as_fresh_processes(tmp_path: Path) -> None:
+    assert cli_server.warm(None), "the server must serve the test process's own environment"
+    (tmp_path / "warm").mkdir()
+    (tmp_path / "cold").mkdir()
+    for args in CASES:
+        warm = cli_server.run(args, cwd=tmp_path / "warm")
+        cold = subprocess.run([*cli_server.COLD_CLI, *args], cwd=tmp_path / "cold", capture_output=True,
+                              text=True, timeout=600)  # fmt: skip
+        assert (warm.returncode, warm.stdout, warm.stderr) == (cold.returncode, cold.stdout, cold.stderr), (
+            args
+        )
+    # the two recordings differ only in Rerun's random ids; their analyses (compared above) are equal
+
+
+def test_an_import_time_setting_runs_cold() -> None:
+    other = "" if os.environ.get("MRD_KERNEL") == "python" else "python"
+    assert not cli_server.warm({**os.environ, "MRD_KERNEL": other})
+    assert cli_server.warm({**os.environ, "MRD_TEST_RUN_LOG": "x"})  # read when a command runs: warm
+
+
+def test_the_file_size_limit_applies_to_the_command(tmp_path: Path) -> None:
+    r = cli_server.run(["record", "paper/demo", "-o", str(tmp_path / "d.rrd")], fsize=2_000)
+    assert r.returncode == 2 and r.stderr.startswith("error:"), r.stderr
+    assert not (tmp_path / "d.rrd").exists()
+
+
+def test_a_call_past_its_timeout_is_killed() -> None:
+    env = {**os.environ, "MRD_PLANNER_PLUGINS": "tests.batch_plugins"}  # test-hang sleeps an hour in step 0
+    with pytest.raises(subprocess.TimeoutExpired):
+        cli_server.run(["run", "paper/demo", "--planner", "test-hang"], env=env, timeout=2)
+
+
+def test_the_shim_runs_the_warm_command(tmp_path: Path) -> None:
+    folder, extra = cli_server.shim_dir(tmp_path / "bin")
+    assert extra, "the shim must find the server"
+    env = {**os.environ, **extra}
+    r = subprocess.run([str(folder / "mrd"), "analyze", "/nonexistent.rrd"], capture_output=True, text=True,
+                       env=env, timeout=600)  # fmt: skip
+    cold = subprocess.run([sys.executable, "-m", "mrd", "analyze", "/nonexistent.rrd"], capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert (r.returncode, r.stdout, r.stderr) == (cold.returncode, cold.stdout, cold.stderr)
