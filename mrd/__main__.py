@@ -20,6 +20,11 @@ def main() -> None:
 
 
 def _run() -> None:
+    if sys.argv[1:2] == ["--version"]:  # the root's eager option, answered before typer is imported
+        from mrd import __version__
+
+        sys.stdout.write(f"{__version__}\n")
+        return
     try:
         from mrd.cli import main as cli_main
 

@@ -3,8 +3,10 @@
 Same API, same results: the reference backend (``mrd.dstar_lite.PythonBackend``) stays the oracle.
 
 ``make_dstar`` picks the kernel unless numba cannot be imported or ``MRD_KERNEL=python`` is set (then the
-reference runs). The first call in a process compiles the kernel, or loads it from numba's on-disk cache
-(``__pycache__`` beside the module) in well under a second.
+reference runs). The kernel module (and numba with it) is imported by the first ``kernel_available()``, not
+with this module, so importing the planners costs no numba. The first call in a process compiles the
+kernel, or loads it from numba's on-disk cache in well under a second (``mrd.kernel_cache``: the package's
+``__pycache__``, else a user cache folder, else none).
 """
 
 from __future__ import annotations
@@ -13,25 +15,37 @@ import functools
 import math
 import os
 from collections.abc import Collection
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
+from mrd import kernel_cache
 from mrd.dstar_layout import DStarBackend, Layout, Which
 from mrd.dstar_lite import DStarLite
 from mrd.grid import Cell
 from mrd.moves import Heading, MoveModel, TieBreak
 
-try:  # numba is a dependency; a platform without it still runs the reference
-    from mrd import dstar_kernel as _k
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    _k = None  # type: ignore[assignment]
+if TYPE_CHECKING:
+    from mrd import dstar_kernel as _k  # at run time: bound by _load_kernel, on first use
 
 IntArray = npt.NDArray[np.int64]
 
 
 def kernel_available() -> bool:
-    return _k is not None and os.environ.get("MRD_KERNEL", "") != "python"
+    """The compiled kernel is in use: not switched off (``MRD_KERNEL=python``) and numba imports."""
+    return os.environ.get("MRD_KERNEL", "") != "python" and _load_kernel()
+
+
+@functools.cache
+def _load_kernel() -> bool:
+    """Import ``mrd.dstar_kernel`` (numba; cached as ``mrd.kernel_cache`` decides) once; False: no numba."""
+    global _k
+    try:  # numba is a dependency; a platform without it still runs the reference
+        from mrd import dstar_kernel as _k
+    except ImportError:  # pragma: no cover - exercised only where numba is missing
+        return False
+    return True
 
 
 def make_dstar(
@@ -53,13 +67,14 @@ def warm_up() -> None:
     used to be charged to the first robot's initial plan and to the first robot's first repair, whose
     recorded replan times were 4-7 ms against 20-100 us for every later one (and set the plot's scale).
     """
-    d = FastDStarLite(np.zeros((3, 3), dtype=bool), (0, 0), (2, 2))
-    d.compute_shortest_path()
-    d.next_move()
-    d.path(max_len=4)
-    d.move_start((1, 0))
-    d.set_blocked((1, 1), True)
-    d.update()
+    with kernel_cache.first_use():  # a cold cache: the note, and one compiling process at a time
+        d = FastDStarLite(np.zeros((3, 3), dtype=bool), (0, 0), (2, 2))
+        d.compute_shortest_path()
+        d.next_move()
+        d.path(max_len=4)
+        d.move_start((1, 0))
+        d.set_blocked((1, 1), True)
+        d.update()
 
 
 class KernelBackend:
@@ -74,7 +89,7 @@ class KernelBackend:
         self, layout: Layout, mask: npt.NDArray[np.bool_], start: int, goal: int, tie_break: TieBreak,
         heap_slack: int,
     ) -> None:  # fmt: skip
-        if _k is None:  # pragma: no cover
+        if not _load_kernel():  # pragma: no cover
             raise RuntimeError("the compiled D* Lite kernel needs numba")
         self.layout, self.tie_break = layout, tie_break
         n = layout.size

@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+
+from mrd.kernel_cache import njit
 
 INF = int(np.int64(1) << np.int64(62))
 I64 = npt.NDArray[np.int64]
@@ -44,7 +45,7 @@ S_HEAP, S_QSIZE, S_COMPACTIONS, S_COMPACT_AT = range(8, 12)
 STATE_SIZE = 12
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def heuristic(a: int, b: int, hp: tuple[int, int, int, int]) -> int:
     """``hp = (wp, hmode, scale, diag)``: the distance of ``mrd.dstar_lite.Layout.h``."""
     wp, hmode, scale, diag = hp
@@ -58,12 +59,12 @@ def heuristic(a: int, b: int, hp: tuple[int, int, int, int]) -> int:
     return (hi - lo) * scale + lo * diag
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _hparams(state: I64) -> tuple[int, int, int, int]:
     return (state[S_WP], state[S_HMODE], state[S_SCALE], state[S_DIAG])
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def legal(s: int, k: int, cells: I64, moves: I64) -> bool:
     """May a robot on ``s`` take move ``k`` (target free, corners free where the model requires it)?"""
     blocked = cells[C_BLOCKED]
@@ -73,7 +74,7 @@ def legal(s: int, k: int, cells: I64, moves: I64) -> bool:
     return ca == 0 or not (blocked[s + ca] or blocked[s + moves[M_CB, k]])
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _less(heap: I64, i: int, j: int) -> bool:
     """Is heap entry i smaller than entry j, comparing (k1, k2, id)?"""
     a, b = heap[H_K1, i], heap[H_K1, j]
@@ -85,14 +86,14 @@ def _less(heap: I64, i: int, j: int) -> bool:
     return bool(heap[H_ID, i] < heap[H_ID, j])
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _swap(heap: I64, i: int, j: int) -> None:
     heap[H_K1, i], heap[H_K1, j] = heap[H_K1, j], heap[H_K1, i]
     heap[H_K2, i], heap[H_K2, j] = heap[H_K2, j], heap[H_K2, i]
     heap[H_ID, i], heap[H_ID, j] = heap[H_ID, j], heap[H_ID, i]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _sift_down(heap: I64, n: int, i: int) -> None:
     while True:
         left = 2 * i + 1
@@ -108,14 +109,14 @@ def _sift_down(heap: I64, n: int, i: int) -> None:
             return
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _valid(heap: I64, i: int, cells: I64) -> bool:
     """Is heap entry i live: its vertex queued with exactly this key?"""
     s = heap[H_ID, i]
     return bool(cells[C_INQ, s]) and cells[C_K1, s] == heap[H_K1, i] and cells[C_K2, s] == heap[H_K2, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _compact(heap: I64, cells: I64, state: I64) -> None:
     """Drop stale entries (and duplicates) and re-heapify: changes no pop order."""
     state[S_COMPACTIONS] += 1
@@ -133,7 +134,7 @@ def _compact(heap: I64, cells: I64, state: I64) -> None:
         _sift_down(heap, j, i)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def push(s: int, k1: int, k2: int, cells: I64, heap: I64, state: I64) -> None:
     """Queue ``s`` with key (k1, k2), or give it that key (a stale entry stays in the heap)."""
     if not cells[C_INQ, s]:
@@ -157,7 +158,7 @@ def push(s: int, k1: int, k2: int, cells: I64, heap: I64, state: I64) -> None:
             break
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def top(cells: I64, heap: I64, state: I64) -> bool:
     """Index 0 holds the smallest valid entry afterwards; returns False when the queue is empty."""
     while state[S_HEAP] > 0:
@@ -172,14 +173,14 @@ def top(cells: I64, heap: I64, state: I64) -> bool:
     return False
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _dequeue(s: int, cells: I64, state: I64) -> None:
     if cells[C_INQ, s]:
         cells[C_INQ, s] = 0
         state[S_QSIZE] -= 1
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def update_vertex(s: int, cells: I64, heap: I64, state: I64, hp: tuple[int, int, int, int]) -> None:
     gs, r = cells[C_G, s], cells[C_RHS, s]
     if gs != r:
@@ -189,7 +190,7 @@ def update_vertex(s: int, cells: I64, heap: I64, state: I64, hp: tuple[int, int,
         _dequeue(s, cells, state)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def succ_min(s: int, cells: I64, moves: I64) -> int:
     """min over legal successors s' of c(s, s') + g(s'): the right-hand side of eq. (2)."""
     if cells[C_BLOCKED, s]:
@@ -206,7 +207,7 @@ def succ_min(s: int, cells: I64, moves: I64) -> int:
     return best
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def repair(pending: I64, cells: I64, moves: I64, heap: I64, state: I64) -> None:
     """The rhs repair of ``DStarLite.update`` for the changed cells ``pending`` (km already bumped)."""
     goal, wp, height = state[S_GOAL], state[S_WP], state[S_HEIGHT]
@@ -230,7 +231,7 @@ def repair(pending: I64, cells: I64, moves: I64, heap: I64, state: I64) -> None:
         update_vertex(u, cells, heap, state, hp)
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def compute_shortest_path(cells: I64, moves: I64, heap: I64, state: I64) -> int:
     """ComputeShortestPath of the optimized D* Lite (as ``PythonBackend.compute``)."""
     g, rhs, blocked = cells[C_G], cells[C_RHS], cells[C_BLOCKED]
@@ -277,7 +278,7 @@ def compute_shortest_path(cells: I64, moves: I64, heap: I64, state: I64) -> int:
     return expanded
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def argmin(s: int, cells: I64, moves: I64, order: I64) -> tuple[int, int]:
     """The successor of ``s`` minimising c + g, ties by ``order`` (directions); -1 when none."""
     g = cells[C_G]
@@ -302,7 +303,7 @@ def argmin(s: int, cells: I64, moves: I64, order: I64) -> tuple[int, int]:
     return -1, -1
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def path(s: int, heading: int, limit: int, cells: I64, moves: I64, state: I64, orders: I64) -> I64:
     """Cell ids of the greedy path from ``s`` (included) towards the goal, at most ``limit`` of them;
     ``orders[h]`` is the tie-break order for heading h (row 8: no heading), the heading following the path."""

@@ -8,6 +8,7 @@ so a search from the goal gives the distance to it; ``unreachable`` marks cells 
 
 from __future__ import annotations
 
+import functools
 from collections import deque
 from collections.abc import Callable, Sequence
 
@@ -39,14 +40,17 @@ def _bfs(goal: int, ptr: I64, idx: I64, unreachable: int) -> I64:
     return dist
 
 
-bfs: Callable[[int, I64, I64, int], I64]
-try:  # numba is a dependency; a platform without it runs the reference
-    from numba import njit
+@functools.cache
+def compiled_bfs() -> Callable[[int, I64, I64, int], I64]:
+    """The compiled breadth-first search (numpy arrays in and out), compiled on first use (numba is imported
+    then, not with this module; cached as ``mrd.kernel_cache`` decides); the plain loop without numba."""
+    try:  # numba is a dependency; a platform without it runs the reference
+        from mrd.kernel_cache import njit
 
-    bfs = njit(cache=True, nogil=True)(_bfs)
-    """The compiled breadth-first search (numpy arrays in and out)."""
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    bfs = _bfs
+        compiled: Callable[[int, I64, I64, int], I64] = njit(nogil=True)(_bfs)
+    except ImportError:  # pragma: no cover - exercised only where numba is missing
+        return _bfs
+    return compiled
 
 
 def distances(
@@ -57,7 +61,7 @@ def distances(
     (``MRD_KERNEL=python`` switches both D* Lite and this)."""
     if kernel_available():
         ptr, idx = csr()
-        dist: list[int] = bfs(goal, ptr, idx, unreachable).tolist()
+        dist: list[int] = compiled_bfs()(goal, ptr, idx, unreachable).tolist()
         return dist
     return distances_reference(goal, neighbours, unreachable)
 

@@ -46,20 +46,24 @@ def fail(message: str, code: int = 2) -> typer.Exit:
     return typer.Exit(code)
 
 
-_ALONE = {"analyze": "analyze", "compare": "analyze", "plot": "analyze", "serve": "serve"}
-"""Commands whose own module is all a call of them needs: ``mrd analyze`` then starts without importing
-the planners (numba and all), about 0.3 s of CPU."""
+COMMANDS = {
+    "path": "path", "run": "run", "scenarios": "run", "record": "record", "view": "record",
+    "analyze": "analyze", "compare": "analyze", "plot": "analyze", "batch": "batch", "replay": "replay",
+    "export": "replay", "serve": "serve",
+}  # fmt: skip
+"""The module of each command. A call of a command imports only its module (``mrd analyze`` starts without
+the planners, ``mrd view`` without the analysis); ``mrd --help`` and an unknown command import them all.
+No command module imports numba (``mrd.dstar_fast`` loads the kernel on its first search):
+tests/test_startup.py."""
 
 
 def _register(command: str | None = None) -> None:
     """Add the commands to ``app`` (modules register theirs when imported): all of them, or only the
-    module of ``command`` when that is one of ``_ALONE``."""
-    if command in _ALONE:
-        __import__(f"mrd.cli.{_ALONE[command]}")
+    module of ``command``."""
+    if command in COMMANDS:
+        __import__(f"mrd.cli.{COMMANDS[command]}")
         return
-    from mrd.cli import path as _path  # noqa: F401
-
-    for name in ("run", "record", "analyze", "batch", "replay", "serve"):
+    for name in ("path", "run", "record", "analyze", "batch", "replay", "serve"):
         try:
             __import__(f"mrd.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -74,6 +78,10 @@ def main(argv: list[str] | None = None) -> None:
     ``typer.TyperException``s carrying click's context. A command called without the arguments it needs
     (``mrd``, ``mrd batch``) raises one with an empty message after printing its help: status 2."""
     args = sys.argv[1:] if argv is None else argv
+    if sys.stderr.isatty():  # one line before the kernel's first compilation (mrd.kernel_cache)
+        from mrd import kernel_cache
+
+        kernel_cache.on_cold = lambda cache: typer.echo(kernel_cache.note(cache), err=True)
     _register(next((a for a in args if not a.startswith("-")), None))  # the root takes no option values
     try:
         code = app(args=argv, prog_name="mrd", standalone_mode=False)
