@@ -331,16 +331,12 @@ def _add_planner(out: pd.DataFrame, planner: pd.DataFrame | None) -> pd.DataFram
         out[n.EXPANSIONS] = pd.array([pd.NA] * len(out), dtype="Int64")
         out[n.REPLAN_US] = np.nan
         return out
-    if not (
-        planner[n.EXPANSIONS].dtype in ("Int64", "int64")
-        and planner[n.ROBOT].dtype == out[n.ROBOT].dtype == np.int64
-        and (n.REPLAN_US not in planner.columns or planner[n.REPLAN_US].dtype == np.float64)
-    ):
-        return _add_planner_grouped(out, planner)
-    # Sums per robot with numpy, exactly as the grouped version computes them: counts and integer sums,
-    # and each robot's replan_us summed by numpy over its rows in table order, NaN as 0 (pandas' nansum).
-    rows = pd.MultiIndex.from_arrays([out[n.RUN], out[n.ROBOT]]).get_indexer(
-        pd.MultiIndex.from_arrays([planner[n.RUN], planner[n.ROBOT]])
+    # Sums per robot with numpy, exactly as the grouped reference (tests/reference_metrics.py) computes
+    # them: counts and integer sums, and each robot's replan_us summed by numpy over its rows in table
+    # order, NaN as 0 (pandas' nansum). Hand-made tables of other dtypes are read in these dtypes.
+    robot = planner[n.ROBOT].to_numpy(dtype=np.int64)
+    rows = pd.MultiIndex.from_arrays([out[n.RUN], out[n.ROBOT].to_numpy(dtype=np.int64)]).get_indexer(
+        pd.MultiIndex.from_arrays([planner[n.RUN], robot])
     )
     valid = rows >= 0
     g = rows[valid]
@@ -352,7 +348,7 @@ def _add_planner(out: pd.DataFrame, planner: pd.DataFrame | None) -> pd.DataFram
     replan_us = np.full(k, np.nan)
     if n.REPLAN_US in planner.columns and len(g):
         order = np.argsort(g, kind="stable")
-        gs, us = g[order], planner[n.REPLAN_US].to_numpy(dtype=np.float64)[valid][order]
+        gs, us = g[order], planner[n.REPLAN_US].to_numpy(dtype=np.float64, na_value=np.nan)[valid][order]
         present = ~np.isnan(us)
         filled = np.where(present, us, 0.0)
         bounds = np.r_[0, np.flatnonzero(gs[1:] != gs[:-1]) + 1, len(gs)]
@@ -362,29 +358,6 @@ def _add_planner(out: pd.DataFrame, planner: pd.DataFrame | None) -> pd.DataFram
     out[n.REPLANS] = pd.array(replans, dtype="Int64")
     out[n.EXPANSIONS] = pd.array(total, dtype="Int64")
     out[n.REPLAN_US] = replan_us
-    return out
-
-
-def _add_planner_grouped(out: pd.DataFrame, planner: pd.DataFrame) -> pd.DataFrame:
-    """``_add_planner`` for hand-made planner tables of other dtypes."""
-    p = planner.copy()
-    p["_replanned"] = p[n.EXPANSIONS].fillna(0) > 0
-    if n.REPLAN_US not in p.columns:
-        p[n.REPLAN_US] = np.nan
-    agg = (
-        p.groupby([n.RUN, n.ROBOT], sort=False)
-        .agg(
-            **{
-                n.REPLANS: ("_replanned", "sum"),
-                n.EXPANSIONS: (n.EXPANSIONS, "sum"),
-                n.REPLAN_US: (n.REPLAN_US, lambda v: v.sum(min_count=1)),
-            }
-        )
-        .reset_index()
-    )
-    out = out.merge(agg, on=[n.RUN, n.ROBOT], how="left")
-    out[n.REPLANS] = out[n.REPLANS].fillna(0).astype("Int64")
-    out[n.EXPANSIONS] = out[n.EXPANSIONS].fillna(0).astype("Int64")
     return out
 
 

@@ -41,6 +41,7 @@ from mrd.settings import RecordingDetail
 
 from .arrow_columns import Columns, ints, strs
 from .blueprint import make_blueprint
+from .blueprint_send import send_default_blueprint as _send_default_blueprint
 from .channels import Channel, RunInfo
 from .channels_events import Conflicts, Escapes, Log
 from .channels_robot import FIELD_FLUSH_BYTES, Auvs, Beliefs, DStarKeys, Fields, Moves, Paths, Series
@@ -129,45 +130,6 @@ def _write_whole(path: Path, data: bytes) -> None:
             fh.write(data)
     except OSError as exc:
         raise WriteError(f"the recording could not be written whole ({exc.strerror or exc})") from None
-
-
-def _send_default_blueprint(rec: rr.RecordingStream, blueprint: rr.blueprint.Blueprint) -> None:
-    """``rec.send_blueprint(blueprint, make_active=False, make_default=True)``, without its leak.
-
-    In Rerun 0.41, and still in 0.47, every blueprint sent to a recording (``save(default_blueprint=)``,
-    ``set_sinks``, ``send_blueprint``) is first logged into a throw-away blueprint ``RecordingStream`` with a
-    memory sink (``rerun.blueprint.api.create_in_memory_blueprint``). That sink's storage holds a strong
-    reference to its own stream, so the stream, its 2 batcher threads and its buffers are never freed, not
-    even by ``flush_and_cleanup_orphaned_recordings``: 1.2-1.6 MiB per recording in a long-lived batch
-    worker (measured on 0.41: 1,628 KiB/recording with the public call, 7 KiB with this; on 0.47: 1,240 KiB
-    and 12 KiB; again on 0.47.0 for issue 22, 300 recordings of paper/cst3-n after 30: 1,370 KiB and 12 KiB,
-    so the workaround stays; ``benchmarks/bench_memory.py``). The same steps
-    are done here while keeping the stream, and its ``disconnect()`` swaps the memory sink out, which
-    breaks the cycle; ``_close``'s cleanup then frees it. This needs four non-public names
-    (``rerun_bindings.new_blueprint`` and ``send_blueprint``, ``RecordingStream._from_native``,
-    ``Blueprint._log_to_stream``); without them (another SDK) the public call is used, and the leak test
-    (tests/test_recording_memory.py) says whether that SDK still leaks. Revisit at each Rerun upgrade.
-    """
-    new_blueprint = getattr(rerun_bindings, "new_blueprint", None)
-    send = getattr(rerun_bindings, "send_blueprint", None)
-    if new_blueprint is None or send is None or not hasattr(blueprint, "_log_to_stream"):
-        rec.send_blueprint(blueprint, make_active=False, make_default=True)
-        return
-    stream = rr.RecordingStream._from_native(
-        new_blueprint(
-            application_id=schema.APPLICATION_ID,
-            make_default=False,
-            make_thread_default=False,
-            default_enabled=True,
-        )
-    )
-    try:
-        stream.set_time("blueprint", sequence=0)
-        blueprint._log_to_stream(stream)
-        storage = stream.memory_recording().storage
-        send(storage, make_active=False, make_default=True, recording=rec.to_native())
-    finally:
-        stream.disconnect()
 
 
 class RerunRecorder:

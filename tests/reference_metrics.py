@@ -166,3 +166,27 @@ def robot_cycles_reference(
                 found.append((p, a, b + p))
                 covered[a : b + p + 1] = True
     return found
+
+
+def add_planner_reference(out: pd.DataFrame, planner: pd.DataFrame) -> pd.DataFrame:
+    """``mrd.analysis.metrics._add_planner`` (replans, expansions, replan time per robot) as a pandas
+    group-by and merge: the oracle of the numpy sums, for a non-empty planner table with expansions."""
+    p = planner.copy()
+    p["_replanned"] = p[n.EXPANSIONS].fillna(0) > 0
+    if n.REPLAN_US not in p.columns:
+        p[n.REPLAN_US] = np.nan
+    agg = (
+        p.groupby([n.RUN, n.ROBOT], sort=False)
+        .agg(
+            **{
+                n.REPLANS: ("_replanned", "sum"),
+                n.EXPANSIONS: (n.EXPANSIONS, "sum"),
+                n.REPLAN_US: (n.REPLAN_US, lambda v: v.sum(min_count=1)),
+            }
+        )
+        .reset_index()
+    )
+    out = out.merge(agg, on=[n.RUN, n.ROBOT], how="left")
+    out[n.REPLANS] = out[n.REPLANS].fillna(0).astype("Int64")
+    out[n.EXPANSIONS] = out[n.EXPANSIONS].fillna(0).astype("Int64")
+    return out

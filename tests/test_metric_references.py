@@ -22,7 +22,7 @@ from mrd.recorders.base import NullRecorder, record_run
 
 from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import iter_run
-from tests.reference_metrics import revisits_reference, run_metrics_reference
+from tests.reference_metrics import add_planner_reference, revisits_reference, run_metrics_reference
 
 
 @pytest.fixture(scope="module")
@@ -164,3 +164,37 @@ def test_revisits_on_the_scenes_equal_the_group_by_version(corpus: list[Loaded])
             pd.testing.assert_frame_equal(got, revisits_reference(lo.steps, k), check_exact=True)
             found += len(got)
     assert found > 0
+
+
+PLANNER_COLUMNS = [n.REPLANS, n.EXPANSIONS, n.REPLAN_US]
+
+
+@pytest.mark.parametrize(
+    ("expansions", "robot", "replan_us"),
+    [
+        ("int64", "int64", "float64"),
+        ("Int64", "int64", "float64"),
+        ("float64", "int32", None),
+        ("Int64", "int32", "Float64"),
+        ("float64", "int64", "Float64"),
+    ],
+)
+def test_planner_sums_match_the_grouped_reference(expansions: str, robot: str, replan_us: str | None) -> None:
+    """Hand-made planner tables in other dtypes (once a second, grouped code path in production, now read
+    in the recorded dtypes): replans, expansions and replan time per robot as the pandas group-by has them;
+    rows of robots outside the table are ignored, robots without rows get 0, 0, NaN."""
+    out = pd.DataFrame({n.RUN: ["a", "a", "b", "b"], n.ROBOT: [0, 1, 0, 1]})
+    planner = pd.DataFrame({
+        n.RUN: ["b", "a", "a", "b", "a", "c", "b"],
+        n.ROBOT: pd.array([0, 1, 1, 0, 1, 0, 0], dtype=robot),
+        n.EXPANSIONS: pd.array([3, 0, 7, 0 if expansions == "int64" else None, 2, 9, 4], dtype=expansions),
+    })  # fmt: skip
+    if replan_us is not None:
+        planner[n.REPLAN_US] = pd.array([1.5, None, 2.25, 4.0, None, 8.0, 0.5], dtype=replan_us)
+    got = m._add_planner(out.copy(), planner)
+    want = add_planner_reference(out.copy(), planner)
+    for col in PLANNER_COLUMNS:
+        g = got[col].astype("float64").to_numpy(na_value=float("nan"))
+        w = want[col].astype("float64").to_numpy(na_value=float("nan"))
+        assert g.tolist() == pytest.approx(w.tolist(), nan_ok=True), (col, g, w)
+    assert got[n.EXPANSIONS].tolist() == [0, 9, 7, 0] and got[n.REPLANS].tolist() == [0, 2, 2, 0]

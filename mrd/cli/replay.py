@@ -202,7 +202,7 @@ def replay_command(
     detail: DetailOption = "standard",
 ) -> None:
     """Record another solver's plan as an mrd run (analyse, plot and view it like any run)."""
-    from mrd.batch.frames import RunCollector
+    from mrd.analysis.from_events import RunCollector
     from mrd.cli.record import _writable
     from mrd.recorders import RerunRecorder, record_run
     from mrd.recorders.rerun_recorder import records_plans
