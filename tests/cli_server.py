@@ -286,8 +286,9 @@ def _warm_joint_bfs() -> None:
 
     from mrd import joint_bfs
 
+    csr = (np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64))  # one cell, no moves
     with contextlib.suppress(Exception):  # a changed signature only costs the children a load
-        joint_bfs.bfs(0, np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64), -1)
+        joint_bfs.distances(0, [[]], -1, lambda: csr)
 
 
 def _wait_for(conn: socket.socket, req: dict[str, Any], fds: list[int]) -> None:
