@@ -8,6 +8,7 @@ something to refuse), robot by robot, with the checks that name the problem.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ import pyarrow.compute as pc
 from mrd.analysis import names as n
 from mrd.analysis import read
 from mrd.analysis.read import RecordingError, _prop
-from mrd.analysis.tables import PLANNER_INTS, Columns
+from mrd.analysis.tables import MISSING_INT, PLANNER_INTS, Columns
 
 from mrd import schema
 from mrd.errors import quote
@@ -280,3 +281,77 @@ def _planner_entity(name: str, metric: str | None) -> str:
     return schema.robot_entity(name, "dstar") if metric is None else schema.metric_entity(name, metric)
 
 
+# ---- event tables (conflicts, escapes): one file's, also used by the bulk decoder ---------------------
+def _event_columns(p: Path, entity: str, e: _Entity, components: Sequence[str]) -> tuple[Columns, Any]:
+    """The per-instance lists of an event entity (one row per step, N instances), and their counts."""
+    data: Columns = {}
+    lengths = None
+    for c in components:
+        values, ls = e.lists(c)
+        if lengths is None:
+            lengths = ls
+        elif not np.array_equal(lengths, ls):
+            raise RecordingError(p, f"{entity} components have different instance counts")
+        data[c] = values
+    assert lengths is not None
+    return data, lengths
+
+
+def _robot_indices(p: Path, what: str, values: Any, index: dict[str, int]) -> npt.NDArray[np.int64]:
+    try:
+        return np.array([index[str(v)] for v in values], dtype=np.int64)
+    except KeyError as exc:
+        raise RecordingError(p, f"{what} names unknown robot {exc.args[0]!r}") from None
+
+
+def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
+    ent = temporal.get(schema.CONFLICTS)
+    if ent is None:
+        return {}
+    e = _Entity(ent)
+    index = {rid: i for i, rid in enumerate(ids)}
+    cols = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells")
+    has_new = e.has("new_cells")  # older recordings store only the rule's cells
+    data, lengths = _event_columns(p, schema.CONFLICTS, e, (*cols, "new_cells") if has_new else cols)
+    for c in (n.HIGHER, n.LOWER, n.TARGET):
+        data[c] = _robot_indices(p, "conflict", data[c], index)
+    data[n.N_CELLS_TOTAL] = np.asarray(data.pop("n_cells"), dtype=np.int64)
+    new = data.pop("new_cells") if has_new else np.full(len(data[n.N_CELLS_TOTAL]), MISSING_INT)
+    data[n.N_CELLS] = np.asarray(new, dtype=np.int64)
+    return {n.STEP: np.repeat(e.steps, lengths), **data}
+
+
+def _escape_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
+    ent = temporal.get(schema.ESCAPES)
+    if ent is None:
+        return {}
+    e = _Entity(ent)
+    index = {rid: i for i, rid in enumerate(ids)} | {"": -1}
+    cols = (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS)
+    has_bound = e.has(n.LOWER_BOUND)  # older recordings have no plan bound and method
+    extra = (n.LOWER_BOUND, n.PLAN_METHOD) if has_bound else ()
+    data, lengths = _event_columns(p, schema.ESCAPES, e, (*cols, *extra))
+    data[n.TRIGGER] = _robot_indices(p, "escape", data[n.TRIGGER], index)
+    groups = data.pop("group")
+    data[n.GROUP_SIZE] = np.array([len(str(g).split(",")) if g else 0 for g in groups], dtype=np.int64)
+    data[n.PLAN_STEPS] = np.asarray(data[n.PLAN_STEPS], dtype=np.int64)
+    size = len(data[n.PLAN_STEPS])
+    bound = data[n.LOWER_BOUND] if has_bound else np.full(size, MISSING_INT)
+    data[n.LOWER_BOUND] = np.asarray(bound, dtype=np.int64)
+    data[n.PLAN_METHOD] = np.asarray(data[n.PLAN_METHOD] if has_bound else [""] * size, dtype=object)
+    return {n.STEP: np.repeat(e.steps, lengths), **data}
+
+
+
+
+def field_values(tensor: Any) -> npt.NDArray[np.float64]:
+    """One g/rhs field (an instance of ``Tensor:data``, an Arrow struct scalar) as float64 ``[height,
+    width]``, ``inf`` where unreached, exactly as the planner had it: schema 3's ``uint16`` buffer
+    (``schema.FIELD_UNREACHED`` = ``inf``) and the ``float32`` of schema 2 and of octile fields (NaN)."""
+    shape = tuple(int(d) for d in tensor["shape"].as_py())
+    buffer = tensor["buffer"]
+    union = buffer.type
+    kind = union.field(list(union.type_codes).index(buffer.type_code)).name
+    data = np.asarray(buffer.value.values.to_numpy(zero_copy_only=False), dtype=np.float64).reshape(shape)
+    unreached = data == schema.FIELD_UNREACHED if kind == "U16" else np.isnan(data)
+    return np.where(unreached, np.inf, data)

@@ -1,7 +1,9 @@
-"""The bulk decoder: many read files (``mrd.analysis.read``) decoded together, one Arrow/numpy pass per
-kind of column instead of one per robot and file. Exactly ``decode_one``'s result for well-formed files;
-anything else (a missing or split entity, a file ``decode_one`` would refuse, ...) raises ``_Anomaly`` so
-that those files are decoded one by one (``mrd.analysis.load.decode_files``)."""
+"""The decoder: many read files (``mrd.analysis.read``) decoded together, one Arrow/numpy pass per kind of
+column instead of one per robot and file. An entity split over several chunks, or with rows out of step
+order, is gathered and sorted by (step, row id) first. A file that is not a well-formed recording raises
+``_Anomaly`` naming it and, where the check that failed knows, why; ``decode_files`` then refuses it with
+that reason (a ``RecordingError``) and decodes the others together again. The plain per-file decoder it
+replaced is the test oracle (tests/decode_reference.py): both agree on every file."""
 
 from __future__ import annotations
 
@@ -19,6 +21,9 @@ from mrd.analysis.decode import (
     _PLANNER_SOURCES,
     _POSITIONS,
     _SCALARS,
+    _cells,
+    _Entity,
+    _escape_table,
     _flat,
     _Head,
     _head,
@@ -28,19 +33,50 @@ from mrd.analysis.decode import (
     _robots_table,
     _sensed,
 )
-from mrd.analysis.decode_one import _escape_table
-from mrd.analysis.read import ReadFile
+from mrd.analysis.read import ReadFile, RecordingError, _short
 from mrd.analysis.tables import MISSING_INT, PLANNER_COLUMNS, Columns, RawRun
 
 from mrd import schema
 
 
 class _Anomaly(Exception):
-    """``decode_bulk`` met something it does not handle: ``files`` (indices) if it knows where."""
+    """``decode_bulk`` met a file it refuses: ``files`` (indices) if it knows which, each with the reason
+    when the check that failed knows it (else None: the file alone says)."""
 
-    def __init__(self, files: Iterable[int] = ()) -> None:
+    def __init__(self, files: Iterable[int] | dict[int, str | None] = ()) -> None:
         super().__init__()
-        self.files = set(files)
+        self.files: dict[int, str | None] = dict(files) if isinstance(files, dict) else dict.fromkeys(files)
+
+
+def _reason(p: Any, exc: BaseException) -> str:
+    """Why a file is refused, from what a check raised on it."""
+    if isinstance(exc, RecordingError):
+        return exc.reason
+    return f"corrupt recording ({_short(exc, p)})"
+
+
+def decode_files(files: Sequence[ReadFile]) -> list[RawRun | RecordingError]:
+    """Decode read files, in order: all together (``decode_bulk``); a file it refuses is a RecordingError
+    with the reason, and the others are decoded together again (halves, when it is not known which)."""
+    if not files:
+        return []
+    try:
+        return list(decode_bulk(files))
+    except _Anomaly as exc:
+        if len(files) == 1:
+            cause = exc.__cause__
+            reason = exc.files.get(0) or (_reason(files[0].p, cause) if cause else "corrupt recording")
+            return [RecordingError(files[0].p, reason)]
+        if exc.files:  # known culprits: refused, or alone if the reason is not known; the rest together
+            out: list[RawRun | RecordingError | None] = [None] * len(files)
+            for i, why in exc.files.items():
+                out[i] = RecordingError(files[i].p, why) if why else decode_files([files[i]])[0]
+            rest = [i for i in range(len(files)) if i not in exc.files]
+            for i, item in zip(rest, decode_files([files[i] for i in rest]), strict=True):
+                out[i] = item
+            return [x for x in out if x is not None]
+        half = len(files) // 2
+        return decode_files(files[:half]) + decode_files(files[half:])
 
 
 def _owners(counts: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
@@ -59,7 +95,7 @@ def _segments(
     counts = np.array([rb.num_rows for rb in rbs], dtype=np.int64)
     seg, row = _owners(counts)
     steps = np.asarray(big.column(n.STEP).to_numpy(), dtype=np.int64)
-    unsorted = (row[1:] > 0) & (steps[1:] <= steps[:-1])
+    unsorted = (row[1:] > 0) & (steps[1:] < steps[:-1])  # _entity sorted them: a bug if not
     if unsorted.any():
         raise _Anomaly(owner_file[seg[1:][unsorted]].tolist())
     return big, seg, row, steps
@@ -78,7 +114,8 @@ def _bulk_scalars(
         if arr.null_count:
             bad |= arr.is_null().to_numpy(zero_copy_only=False)
         if bad.any():
-            raise _Anomaly(file_of_row[bad].tolist())
+            why = f"corrupt recording ({c} must have exactly one instance per row)"
+            raise _Anomaly(dict.fromkeys(file_of_row[bad].tolist(), why))
         values = arr.values.slice(int(offsets[0]), len(arr))
         if values.null_count:
             raise _Anomaly()
@@ -89,8 +126,7 @@ def _bulk_scalars(
 def decode_bulk(files: Sequence[ReadFile]) -> list[RawRun]:
     """Decode many files with one Arrow/numpy pass per kind of column instead of one per robot and file.
 
-    Exactly ``decode_one``'s result for well-formed files; anything else (a missing or split entity, a file
-    ``decode_one`` would refuse, ...) raises ``_Anomaly`` so that those files are decoded one by one."""
+    A file that is not a well-formed recording raises ``_Anomaly`` (``decode_files`` refuses it)."""
     try:
         return _bulk(files)
     except _Anomaly:
@@ -100,12 +136,22 @@ def decode_bulk(files: Sequence[ReadFile]) -> list[RawRun]:
 
 
 def _one_batch(f: ReadFile, entity: str) -> pa.RecordBatch | None:
+    """The rows of ``entity`` as one record batch sorted by (step, row id), gathered from its chunks."""
     batches = f.temporal.get(entity)
     if batches is None:
         return None
-    if len(batches) != 1:  # split over chunks: decode_one gathers and sorts them
-        raise _Anomaly()
-    return batches[0]
+    if len(batches) == 1:
+        steps = batches[0].column(n.STEP).to_numpy()
+        if len(steps) < 2 or bool(np.all(steps[1:] > steps[:-1])):
+            return batches[0]
+    data = _Entity(batches).data
+    if isinstance(data, pa.RecordBatch):
+        return data
+    table = data.combine_chunks()
+    out = table.to_batches()
+    if len(out) == 1:
+        return out[0]
+    return pa.RecordBatch.from_arrays([c.combine_chunks() for c in table.columns], schema=table.schema)
 
 
 def _bulk(files: Sequence[ReadFile]) -> list[RawRun]:
@@ -124,7 +170,7 @@ def _bulk(files: Sequence[ReadFile]) -> list[RawRun]:
 
     planner = _bulk_planner(files, heads, T)
     conflicts_of = _bulk_conflicts(files, heads)
-    bad: set[int] = set()
+    bad: dict[int, str | None] = {}
     out: list[RawRun] = []
     for i, f in enumerate(files):
         h = heads[i]
@@ -133,8 +179,8 @@ def _bulk(files: Sequence[ReadFile]) -> list[RawRun]:
         try:
             escapes = _escape_table(f.p, h.ids, f.temporal)
             sensed = _sensed(f.temporal, h.width, h.height)
-        except Exception:
-            bad.add(i)
+        except Exception as exc:
+            bad[i] = _reason(f.p, exc)
             continue
         steps_t: Columns = {
             n.STEP: t_s[a:b], n.ROBOT: r_s[a:b], n.X: gathered[a:b, 0], n.Y: gathered[a:b, 1],
@@ -151,8 +197,8 @@ def _bulk(files: Sequence[ReadFile]) -> list[RawRun]:
 
 
 def _heads(files: Sequence[ReadFile]) -> tuple[list[_Head], list[dict[str, Any]]]:
-    """Every file's head and runs row (``_Anomaly`` naming the files without, or with no step)."""
-    bad: set[int] = set()
+    """Every file's head and runs row (``_Anomaly`` naming the files without one)."""
+    bad: dict[int, str | None] = {}
     heads: list[_Head] = []
     infos: list[dict[str, Any]] = []
     for i, f in enumerate(files):
@@ -160,10 +206,8 @@ def _heads(files: Sequence[ReadFile]) -> tuple[list[_Head], list[dict[str, Any]]
             h = _head(f.p, f.props, f.static)
             heads.append(h)
             infos.append(_info(f.p, f.run, f.props, h))
-            if h.n_steps < 1:
-                bad.add(i)
-        except Exception:
-            bad.add(i)
+        except Exception as exc:
+            bad[i] = _reason(f.p, exc)
     if bad:
         raise _Anomaly(bad)
     return heads, infos
@@ -174,15 +218,16 @@ def _bulk_positions(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     """Positions (one row per step 0..T, R instances each) of all files as cells ``(sum (T+1) R, 2)``,
     file by file, step-major, and the first cell row of each file."""
-    bad: set[int] = set()
+    bad: dict[int, str | None] = {}
     pos: list[pa.RecordBatch] = []
     for i, f in enumerate(files):
-        try:
-            rb = _one_batch(f, schema.ROBOTS)
-        except _Anomaly:
-            rb = None
-        if rb is None or rb.num_rows != T[i] + 1:
-            bad.add(i)
+        rb = _one_batch(f, schema.ROBOTS)
+        if rb is None:
+            bad[i] = "no robot positions (/world/robots)"
+        elif T[i] < 0 or rb.num_rows != T[i] + 1:
+            # checked before anything is sized by it (a crafted steps = 2**40 would allocate 8 TiB)
+            bad[i] = (f"its steps property says {T[i]} steps, but it holds positions at {rb.num_rows} steps "
+                      "(truncated or corrupt)")  # fmt: skip
         else:
             pos.append(rb)
     if bad:
@@ -191,7 +236,8 @@ def _bulk_positions(
     values, lengths = _flat(big.column(_POSITIONS))
     wrong = (steps != row) | (lengths != R[seg])
     if wrong.any():
-        raise _Anomaly(seg[wrong].tolist())
+        raise _Anomaly({int(i): f"positions do not cover steps 0..{T[i]} with {R[i]} robots each (truncated "
+                        "or corrupt)" for i in np.unique(seg[wrong])})  # fmt: skip
     pts = _points(values)
     wide = np.array([h.width for h in heads], dtype=np.float64)[seg]
     high = np.array([h.height for h in heads], dtype=np.float64)[seg]
@@ -199,8 +245,14 @@ def _bulk_positions(
     x, y = pts[:, 0], pts[:, 1]  # a comparison with NaN is False: NaN is not inside
     inside = (x >= 0) & (y >= 0) & (x < wide[row_of]) & (y < high[row_of])
     off = np.logical_not(inside)
-    if off.any():  # NaN, infinite or off the map: decode_one names the step and robot
-        raise _Anomaly(seg[row_of[off]].tolist())
+    if off.any():  # NaN, infinite or off the map: _cells names the step and robot
+        culprits: dict[int, str | None] = {}
+        for i in np.unique(seg[row_of[off]]).tolist():
+            try:
+                _cells(files[i].p, pts[seg[row_of] == i], heads[i], int(T[i]))
+            except RecordingError as exc:
+                culprits[i] = exc.reason
+        raise _Anomaly(culprits)
     cells = np.floor(pts).astype(np.int64)
     return cells, np.cumsum((T + 1) * R) - (T + 1) * R
 
@@ -215,57 +267,74 @@ def _bulk_moves(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[Any]]:
     """Moves (R entities per file, rows at steps 0..T-1), cross-checked against the positions: per move
     row its file, robot and step, and the actions."""
-    bad: set[int] = set()
+    bad: dict[int, str | None] = {}
     mv: list[pa.RecordBatch] = []
     mv_file: list[int] = []
     mv_robot: list[int] = []
     for i, f in enumerate(files):
-        try:
-            rbs = [_one_batch(f, schema.robot_entity(name, "move")) for name in heads[i].paths]
-        except _Anomaly:
-            bad.add(i)
-            continue
-        if any(rb is None or rb.num_rows != T[i] for rb in rbs):
-            bad.add(i)
-            continue
-        mv.extend(rb for rb in rbs if rb is not None)
-        mv_file.extend([i] * len(rbs))
-        mv_robot.extend(range(len(rbs)))
+        h = heads[i]
+        for r, name in enumerate(h.paths):
+            rb = _one_batch(f, schema.robot_entity(name, "move"))
+            if rb is None and T[i] == 0:
+                continue
+            if rb is None:
+                bad.setdefault(i, f"no moves for robot {h.ids[r]} (/robots/{name}/move)")
+            elif rb.num_rows != T[i]:
+                bad.setdefault(i, f"moves of robot {h.ids[r]} do not cover steps 0..{T[i] - 1}")
+            else:
+                mv.append(rb)
+                mv_file.append(i)
+                mv_robot.append(r)
     if bad:
         raise _Anomaly(bad)
+    if not mv:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty, np.zeros(0, dtype=object)
     seg_file, seg_robot = np.array(mv_file, dtype=np.int64), np.array(mv_robot, dtype=np.int64)
     big, seg, row, steps = _segments(mv, seg_file)
     f_of, r_of = seg_file[seg], seg_robot[seg]
     if not np.array_equal(steps, row):
-        raise _Anomaly(f_of[steps != row].tolist())
+        raise _Anomaly(_robot_reasons(heads, f_of, r_of, steps != row, "do not cover steps 0..{last}", T))
     v = _bulk_scalars(big, _MOVE, f_of)
     at = cell0[f_of] + steps * R[f_of] + r_of  # the cell row of p_t; p_{t+1} is R rows further
     wrong = np.zeros(len(steps), dtype=bool)
     for k, c in enumerate(_MOVE[:4]):  # from_x, from_y = p_t; to_x, to_y = p_{t+1}
         wrong |= np.asarray(v[c], dtype=np.int64) != cells[at + (R[f_of] if k >= 2 else 0), k % 2]
     if wrong.any():
-        raise _Anomaly(f_of[wrong].tolist())
+        raise _Anomaly(_robot_reasons(heads, f_of, r_of, wrong, "disagree with /world/robots positions", T))
     return f_of, r_of, steps, v[n.ACTION]
+
+
+def _robot_reasons(
+    heads: list[_Head],
+    f_of: npt.NDArray[np.int64],
+    r_of: npt.NDArray[np.int64],
+    bad: npt.NDArray[np.bool_],
+    what: str,
+    T: npt.NDArray[np.int64],
+) -> dict[int, str | None]:
+    """``moves of robot <id> <what>`` for the first bad row of each file with one."""
+    out: dict[int, str | None] = {}
+    for k in np.flatnonzero(bad).tolist():
+        i = int(f_of[k])
+        if i not in out:
+            out[i] = f"moves of robot {heads[i].ids[int(r_of[k])]} " + what.format(last=int(T[i]) - 1)
+    return out
 
 
 def _bulk_conflicts(files: Sequence[ReadFile], heads: list[_Head]) -> list[Columns]:
     """``_conflict_table`` of every file: the columns decoded once, robot ids mapped through one table."""
     out: list[Columns] = [{} for _ in files]
     groups: dict[bool, list[int]] = {}  # recordings with and without new_cells have different schemas
-    bad: set[int] = set()
+    batches: dict[int, pa.RecordBatch] = {}
     for i, f in enumerate(files):
-        try:
-            rb = _one_batch(f, schema.CONFLICTS)
-        except _Anomaly:
-            bad.add(i)
-            continue
+        rb = _one_batch(f, schema.CONFLICTS)
         if rb is not None:
+            batches[i] = rb
             groups.setdefault(rb.schema.get_field_index("new_cells") >= 0, []).append(i)
-    if bad:
-        raise _Anomaly(bad)
     for has_new, members in groups.items():
         idx = np.array(members, dtype=np.int64)
-        big, seg, _, steps = _segments([files[i].temporal[schema.CONFLICTS][0] for i in members], idx)
+        big, seg, _, steps = _segments([batches[i] for i in members], idx)
         file_of_row = idx[seg]
         values: dict[str, pa.Array] = {}
         lengths: npt.NDArray[np.int64] | None = None
@@ -273,8 +342,9 @@ def _bulk_conflicts(files: Sequence[ReadFile], heads: list[_Head]) -> list[Colum
             values[c], ls = _flat(big.column(c))
             if lengths is None:
                 lengths = ls
-            elif not np.array_equal(ls, lengths):  # _conflict_table names this
-                raise _Anomaly(file_of_row[ls != lengths].tolist())
+            elif not np.array_equal(ls, lengths):
+                reason = f"{schema.CONFLICTS} components have different instance counts"
+                raise _Anomaly(dict.fromkeys(np.unique(file_of_row[ls != lengths]).tolist(), reason))
             if values[c].null_count:
                 raise _Anomaly(np.unique(file_of_row[lengths > 0]).tolist())
         assert lengths is not None
@@ -288,8 +358,12 @@ def _bulk_conflicts(files: Sequence[ReadFile], heads: list[_Head]) -> list[Colum
                 index = {rid: k for k, rid in enumerate(heads[i].ids)}
                 lookup[i, : len(names)] = [index.get(name, -1) for name in names]
             robots = lookup[owner, encoded.indices.to_numpy(zero_copy_only=False)]
-            if (robots < 0).any():  # a robot id the file does not have: _conflict_table names it
-                raise _Anomaly(owner[robots < 0].tolist())
+            if (robots < 0).any():  # a robot id the file does not have
+                codes = encoded.indices.to_numpy(zero_copy_only=False)
+                why: dict[int, str | None] = {}
+                for k in np.flatnonzero(robots < 0).tolist():
+                    why.setdefault(int(owner[k]), f"conflict names unknown robot {names[int(codes[k])]!r}")
+                raise _Anomaly(why)
             cols[c] = robots
         for c in (n.TYPE, n.TEMPLATE):
             cols[c] = values[c].to_numpy(zero_copy_only=False)
@@ -309,21 +383,10 @@ def _bulk_conflicts(files: Sequence[ReadFile], heads: list[_Head]) -> list[Colum
 def _bulk_planner(files: Sequence[ReadFile], heads: list[_Head], T: npt.NDArray[np.int64]) -> list[Columns]:
     """``_planner_table`` of every file: each source decoded once for all files and robots."""
     value_cols = PLANNER_COLUMNS[3:]
-    bad: set[int] = set()
     found: list[list[int]] = []  # per file: the robots with planner rows
-    for i, f in enumerate(files):
-        robots = []
-        for r, name in enumerate(heads[i].paths):
-            try:
-                present = [_one_batch(f, _planner_entity(name, m)) is not None for m in _PLANNER_SOURCES]
-            except _Anomaly:
-                bad.add(i)
-                break
-            if any(present):
-                robots.append(r)
-        found.append(robots)
-    if bad:
-        raise _Anomaly(bad)
+    for f, h in zip(files, heads, strict=True):
+        present = [any(_planner_entity(name, m) in f.temporal for m in _PLANNER_SOURCES) for name in h.paths]
+        found.append([r for r, yes in enumerate(present) if yes])
     blocks = np.array([len(r) for r in found], dtype=np.int64)
     block0 = np.cumsum(blocks) - blocks  # first block of each file
     rank = [{r: k for k, r in enumerate(robots)} for robots in found]

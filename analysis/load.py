@@ -2,9 +2,8 @@
 
 The work is split by what it touches: ``mrd.analysis.read`` reads files and their chunks through the Rerun
 SDK; ``mrd.analysis.decode_bulk`` decodes a batch of read files together (one Arrow/numpy pass per kind
-of column), and a file it finds unusual (entities split over several chunks in any order, or anything
-else) is decoded alone by ``mrd.analysis.decode_one``, which gathers rows per entity, sorts them by
-``step`` and names the problem of a file it refuses; ``mrd.analysis.tables`` builds the tables
+of column; entities split over several chunks in any order are gathered and sorted by ``step`` first) and
+names the problem of a file it refuses; ``mrd.analysis.tables`` builds the tables
 (``RunTables``, columns in its docstring). This module loads: one file, or many in batches, in worker
 processes when they pay. Anything that is not a complete mrd recording of a schema version we know is
 refused with a ``RecordingError`` naming the file, because metrics computed from half a run look just
@@ -26,8 +25,7 @@ import numpy.typing as npt
 import pandas as pd
 from mrd.analysis.decode import _connectivity as _connectivity
 from mrd.analysis.decode import gather
-from mrd.analysis.decode_bulk import _Anomaly, decode_bulk
-from mrd.analysis.decode_one import decode_one_or_error
+from mrd.analysis.decode_bulk import decode_files as decode_files
 from mrd.analysis.read import ReadFile
 from mrd.analysis.read import RecordingError as RecordingError
 from mrd.analysis.read import find_recordings as find_recordings
@@ -73,28 +71,6 @@ def _read(path: str | os.PathLike[str], run: str | None = None) -> RawRun:
     if isinstance(item, RecordingError):
         raise item
     return item
-
-
-def decode_files(files: Sequence[ReadFile]) -> list[RawRun | RecordingError]:
-    """Decode read files, in order: all together (``decode_bulk``), except those it finds unusual, which
-    ``decode_one`` decodes alone and either accepts or refuses with the reason."""
-    if not files:
-        return []
-    try:
-        return list(decode_bulk(files))
-    except _Anomaly as exc:
-        if len(files) == 1:
-            return [decode_one_or_error(files[0])]
-        if exc.files:  # known culprits: alone; the rest together again
-            out: list[RawRun | RecordingError | None] = [None] * len(files)
-            rest = [i for i in range(len(files)) if i not in exc.files]
-            for i in exc.files:
-                out[i] = decode_one_or_error(files[i])
-            for i, item in zip(rest, decode_files([files[i] for i in rest]), strict=True):
-                out[i] = item
-            return [x for x in out if x is not None]
-        half = len(files) // 2
-        return decode_files(files[:half]) + decode_files(files[half:])
 
 
 def _load_batch(batch: list[tuple[str, str]]) -> list[RawRun | RecordingError]:

@@ -26,12 +26,16 @@ from mrd.schema_types import (
 )
 from mrd.settings import RECORDING_DETAILS
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """What the writer writes. 2: each robot's disc and heading arrow is its own entity ``/world/robots/<id>``
-(the viewer can select, hide and follow one robot); ``/world/headings`` is gone. What analysis reads is
-unchanged from 1, so the reader takes both."""
-READABLE_SCHEMA_VERSIONS = (1, 2)
+(the viewer can select, hide and follow one robot); ``/world/headings`` is gone. 3: the g/rhs fields
+(full detail) are ``uint16`` where their values are whole numbers (``FIELD_UNREACHED`` for ``inf``) and
+have a row only where they changed (docs/decisions.md). What analysis reads is unchanged from 1, so the
+reader takes all three."""
+READABLE_SCHEMA_VERSIONS = (1, 2, 3)
 """What the reader accepts."""
+FIELD_UNREACHED = 65535
+"""The ``uint16`` code of ``inf`` (a cell the search has not reached) in a g/rhs field of schema 3."""
 APPLICATION_ID = "mrd"
 RRD_HEADER_MAGIC = b"RRF2"
 """How an encoded ``.rrd`` starts: ``mrd view`` checks it before it starts a viewer on a file."""
@@ -123,10 +127,12 @@ def _field(part: str) -> Entity:
     return Entity(
         f"{ROBOTS_ROOT}/<id>/{part}",
         FULL,
-        (comp("Tensor:data", "TensorData", RERUN, "float32 buffer, shape `[height, width]`, dimension names "
-              "`y`, `x`; `inf` stored as NaN"),),
-        "steps `0..T-1` where the planner captured the fields; **only for maps with width x height <= "
-        "16 384 cells** (e.g. 128 x 128); larger maps get none",
+        (comp("Tensor:data", "TensorData", RERUN, "shape `[height, width]`, dimension names `y`, `x`; a "
+              "`U16` buffer when every finite value is a whole number below 65535 (unit cost: exact), `inf` "
+              "stored as 65535; else (octile costs) `F32`, `inf` stored as NaN. Schema 2: always `F32`"),),
+        "steps `0..T-1` where the planner captured the fields **and the robot's field differs from its "
+        "previous row** (the latest row is the field in force; schema 2: every captured step); **only for "
+        "maps with width x height <= 16 384 cells** (e.g. 128 x 128); larger maps get none",
     )
 
 
@@ -401,7 +407,7 @@ ENTITIES: tuple[Entity, ...] = (
     BELIEF_ENTITY, DSTAR_ENTITY, EXPANSIONS_ENTITY, REPLAN_ENTITY, CONFLICTS_ENTITY, ESCAPES_ENTITY,
     LOG_ENTITY, G_ENTITY, RHS_ENTITY,
 )  # fmt: skip
-"""Every entity an mrd recording of schema 2 has (but the properties), in the order of the docs."""
+"""Every entity an mrd recording of schema 3 has (but the properties), in the order of the docs."""
 
 PROPERTIES_TABLE: tuple[Property, ...] = (
     Property("scenario", "str", "start", "scenario name (`paper/demo`, `random-32-32-10-random-1-20` for "
@@ -416,7 +422,8 @@ PROPERTIES_TABLE: tuple[Property, ...] = (
     Property("sensing_radius", "int", "start", "sensor range in cells", "runs.sensing_radius"),
     Property("max_steps", "int", "start", "step limit", "runs.max_steps"),
     Property("mrd_version", "str", "start", "`mrd.__version__` of the writer", "runs.version", "recorder"),
-    Property("schema_version", "int", "start", "`2` (this document; `1` before the per-robot entities)",
+    Property("schema_version", "int", "start", "`3` (this document; `2` before the compact g/rhs fields, "
+             "`1` before the per-robot entities)",
              "runs.schema_version", "recorder"),
     Property("width", "int", "start", "map width in cells", "runs.width", "recorder"),
     Property("height", "int", "start", "map height in cells", "runs.height", "recorder"),

@@ -133,8 +133,10 @@ def _tensor_datatype() -> pa.StructType:
     return datatype
 
 
-def tensors(values: Sequence[npt.NDArray[np.float32]], dim_names: Sequence[str]) -> pa.Array:
-    """float32 arrays -> Rerun ``TensorData`` (a struct of shape, names and a dense union of buffers).
+def tensors(values: Sequence[npt.NDArray[np.float32] | npt.NDArray[np.uint16]], dim_names: Sequence[str]
+            ) -> pa.Array:  # fmt: skip
+    """float32 or uint16 arrays -> Rerun ``TensorData`` (a struct of shape, names and a dense union of
+    buffers: each row's buffer is its array's own type, ``F32`` or ``U16``).
 
     Built directly in Arrow: ``rr.Tensor`` costs ~0.5 ms per tensor, 20 robots x 2 fields a step.
     """
@@ -146,23 +148,27 @@ def tensors(values: Sequence[npt.NDArray[np.float32]], dim_names: Sequence[str])
     shape_t, names_t, buffer_t = (datatype.field(j).type for j in range(3))
     shape = pa.ListArray.from_arrays(pa.array(step), pa.array(shape_values, pa.uint64()), type=shape_t)
     names = pa.ListArray.from_arrays(pa.array(step), pa.array(list(dim_names) * k, pa.string()), type=names_t)
-    sizes = np.zeros(k + 1, dtype=np.int32)
-    np.cumsum([v.size for v in values], out=sizes[1:])
-    flat = np.concatenate([v.reshape(-1) for v in values]) if k else np.zeros(0, np.float32)
+    kinds = {"F32": (np.float32, pa.float32()), "U16": (np.uint16, pa.uint16())}
+    type_ids = np.zeros(k, dtype=np.int8)
+    offsets = np.zeros(k, dtype=np.int32)
     children = []
-    f32_code = 0
     for j, child in enumerate(buffer_t):
-        if child.name == "F32":
-            f32_code = buffer_t.type_codes[j]
-            children.append(
-                pa.ListArray.from_arrays(pa.array(sizes), pa.array(flat, pa.float32()), type=child.type)
-            )
-        else:
+        kind = kinds.get(child.name)
+        rows = [r for r, v in enumerate(values) if kind is not None and v.dtype == kind[0]]
+        if kind is None or not rows:
             children.append(pa.array([], type=child.type))
-    type_ids = pa.py_buffer(np.full(k, f32_code, dtype=np.int8).tobytes())
-    offsets = pa.py_buffer(np.arange(k, dtype=np.int32).tobytes())
+            continue
+        type_ids[rows] = buffer_t.type_codes[j]
+        offsets[rows] = np.arange(len(rows), dtype=np.int32)
+        sizes = np.zeros(len(rows) + 1, dtype=np.int32)
+        np.cumsum([values[r].size for r in rows], out=sizes[1:])
+        flat = np.concatenate([values[r].reshape(-1) for r in rows])
+        children.append(pa.ListArray.from_arrays(pa.array(sizes), pa.array(flat, kind[1]), type=child.type))
+    if any(v.dtype not in (np.float32, np.uint16) for v in values):
+        raise TypeError("tensors() takes float32 and uint16 arrays")
     # from_buffers keeps the union's exact type (UnionArray.from_dense drops its children's nullability)
-    buffer = pa.Array.from_buffers(buffer_t, k, [None, type_ids, offsets], children=children)
+    ids, at = pa.py_buffer(type_ids.tobytes()), pa.py_buffer(offsets.tobytes())
+    buffer = pa.Array.from_buffers(buffer_t, k, [None, ids, at], children=children)
     return pa.StructArray.from_arrays([shape, names, buffer], fields=list(datatype))
 
 

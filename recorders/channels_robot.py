@@ -303,15 +303,39 @@ class DStarKeys:
         return [c for c in out if c is not None]
 
 
+def encode_field(field: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.uint16] | npt.NDArray[np.float32]:
+    """A g or rhs field as it is stored (schema 3, docs/decisions.md): ``uint16`` when every finite value
+    is a whole number below ``schema.FIELD_UNREACHED`` (unit cost: exact, half the bytes), ``inf`` as
+    ``FIELD_UNREACHED``; else (octile costs, ``a + b*sqrt(2)``) ``float32`` as before, ``inf`` as NaN."""
+    data = np.asarray(field)
+    finite = np.isfinite(data)
+    values = data[finite]
+    whole = values.size == 0 or (
+        float(values.min()) >= 0 and float(values.max()) < schema.FIELD_UNREACHED
+        and bool(np.all(values == np.floor(values)))
+    )  # fmt: skip
+    if whole:
+        out = np.full(data.shape, schema.FIELD_UNREACHED, dtype=np.uint16)
+        out[finite] = values
+        return out
+    return np.where(finite, data, np.nan).astype(np.float32)
+
+
+def _same(a: npt.NDArray[Any], b: npt.NDArray[Any]) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+
+
 class Fields:
-    """``/robots/<id>/g`` and ``/rhs``: g/rhs fields as float32 (inf -> NaN). They are big: ``full()``
-    says when ``FIELD_FLUSH_BYTES`` have piled up, and the recorder sends them then."""
+    """``/robots/<id>/g`` and ``/rhs``: g/rhs fields (``encode_field``), a row only where a robot's field
+    differs from its previous row (the viewer shows the latest row: what is in force). They are big:
+    ``full()`` says when ``FIELD_FLUSH_BYTES`` have piled up, and the recorder sends them then."""
 
     entities: ClassVar[dict[str, Entity]] = {"g": schema.G_ENTITY, "rhs": schema.RHS_ENTITY}
 
     def __init__(self, info: RunInfo) -> None:
         self.info = info
-        self.rows: dict[tuple[int, str], tuple[list[int], list[npt.NDArray[np.float32]]]] = {}
+        self.rows: dict[tuple[int, str], tuple[list[int], list[npt.NDArray[Any]]]] = {}
+        self.last: dict[tuple[int, str], npt.NDArray[Any]] = {}
         self.bytes = 0
 
     def add(self, step: int, record: StepRecord) -> None:
@@ -319,9 +343,13 @@ class Fields:
             for label, arr in (("g", rs.g_field), ("rhs", rs.rhs_field)):
                 if arr is None:
                     continue
-                data = np.asarray(arr, dtype=np.float32)
-                data = np.where(np.isfinite(data), data, np.float32(np.nan))
-                steps, values = self.rows.setdefault((rs.robot, label), ([], []))
+                data = encode_field(arr)
+                key = (rs.robot, label)
+                last = self.last.get(key)
+                if last is not None and _same(last, data):
+                    continue
+                self.last[key] = data
+                steps, values = self.rows.setdefault(key, ([], []))
                 steps.append(step)
                 values.append(data)
                 self.bytes += data.nbytes

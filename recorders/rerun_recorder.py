@@ -62,6 +62,11 @@ def records_plans(detail: str) -> bool:
 Detail = RecordingDetail
 DEFAULT_PATH_CAP = PATH_CAP
 """Points kept per planned path: enough to see where a robot heads, bounded on 1000-cell paths."""
+FLUSH_ROBOT_STEPS = 2**18
+"""Rows buffered before they are sent, in robot-steps (steps x robots), unless ``flush_every`` says: a run
+of up to this many (50 robots x 5,242 steps; ~300 bytes each at standard detail, ~80 MiB) is sent once, at
+its end, as one chunk per entity, the fewest Rerun can hold (docs/decisions.md); a longer one in blocks of
+this many, which bounds the memory."""
 FIELD_CELL_LIMIT = 128 * 128
 """``full`` detail logs g/rhs tensors only for maps with at most this many cells (64 KiB per field)."""
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]")
@@ -176,7 +181,8 @@ class RerunRecorder:
     ``detail``: ``summary`` (map, positions, moves, properties), ``standard`` (everything in the schema but
     the g/rhs fields) or ``full`` (adds g/rhs tensors for maps of at most ``FIELD_CELL_LIMIT`` cells, when
     the planner captured them). ``path_cap`` bounds the points per planned path. Rows are sent every
-    ``flush_every`` steps, which bounds memory on long runs.
+    ``flush_every`` steps (default: ``FLUSH_ROBOT_STEPS`` robot-steps, so that most runs are sent once, at
+    their end), which bounds memory on long runs.
     """
 
     def __init__(
@@ -184,14 +190,14 @@ class RerunRecorder:
         path: str | os.PathLike[str],
         detail: Detail | str = "standard",
         path_cap: int = DEFAULT_PATH_CAP,
-        flush_every: int = 1024,
+        flush_every: int | None = None,
         recording_id: str | None = None,
     ) -> None:
         if detail not in DETAILS:
             raise ValueError(f"detail must be one of {', '.join(DETAILS)}, not {detail!r}")
         if path_cap < 2:
             raise ValueError(f"path_cap must be at least 2, not {path_cap}")
-        if flush_every < 1:
+        if flush_every is not None and flush_every < 1:
             raise ValueError(f"flush_every must be at least 1, not {flush_every}")
         self.path = Path(path)
         self.detail: str = detail
@@ -213,6 +219,7 @@ class RerunRecorder:
         self._order = list(range(info.n))
         self._last_step = -1
         self._pending = 0
+        self._flush_rows = self.flush_every or max(1, FLUSH_ROBOT_STEPS // max(info.n, 1))
         self._channels = self._make_channels(info, start)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tempfiles.remove_stale(self.path.parent, self.path)  # left by a killed earlier recording of it
@@ -268,7 +275,7 @@ class RerunRecorder:
             if self._fields.full():
                 self._send([self._fields])
         self._pending += 1
-        if self._pending >= self.flush_every:
+        if self._pending >= self._flush_rows:
             self._send(self._channels)
             self._pending = 0
 

@@ -49,7 +49,7 @@ class LogRecorder:
             scenario=start.scenario, description=start.description, planner=start.planner,
             seed=np.int64(start.seed), cost=start.cost, corner_cutting=bool(start.corner_cutting),
             connectivity=np.int64(start.connectivity), sensing_radius=np.int64(start.sensing_radius),
-            max_steps=np.int64(start.max_steps), mrd_version=__version__, schema_version=np.int64(2),
+            max_steps=np.int64(start.max_steps), mrd_version=__version__, schema_version=np.int64(3),
             width=np.int64(width), height=np.int64(height), robot_ids=self.ids, robot_paths=self.names,
             starts=[v for c in start.starts for v in c], goals=[v for c in start.goals for v in c],
             detail=self.detail, path_cap=np.int64(64), extra=json.dumps(dict(start.extra), sort_keys=True),

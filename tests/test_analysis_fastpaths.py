@@ -1,8 +1,8 @@
 """The fast paths of the analysis against the plain versions they replace.
 
-* ``decode_bulk.decode_bulk`` (many files, one Arrow/numpy pass per kind of column) against
-  ``decode_one.decode_one`` (one file, robot by robot), on real recordings and on rewritten ones the bulk
-  path must hand over;
+* ``decode_bulk.decode_bulk`` (many files, one Arrow/numpy pass per kind of column) against the reference
+  ``tests/decode_reference.decode_one`` (one file, robot by robot), on real recordings and on rewritten
+  ones (split, unsorted, refused);
 * ``deadlocks._all_cycles`` (all robots at once) against ``reference_metrics.robot_cycles_reference``
   (robot by robot);
 * ``metrics._distance_field_cached`` against a plain Dijkstra on (x, y);
@@ -27,13 +27,13 @@ from mrd.analysis import decode as dec
 from mrd.analysis import load as ld
 from mrd.analysis import metrics as m
 from mrd.analysis.decode_bulk import decode_bulk
-from mrd.analysis.decode_one import decode_one
 from mrd.analysis.report import analyze_files
 from mrd.recorders.base import record_run
 from mrd.recorders.rerun_recorder import RerunRecorder
 
 from mrd.scenario_files import load_scenario
 from mrd.simulate import run
+from tests.decode_reference import decode_one
 from tests.reference_metrics import robot_cycles_reference
 
 SCENES = [("paper/demo", "mrdstar"), ("paper/cst1-ne", "naive"), ("paper/four-robots-cross", "mrdstar")]

@@ -219,7 +219,7 @@ def test_map_and_properties(demo: tuple[Path, RunResult]) -> None:
     assert (buf == res.start.truth).all() and (buf == 2).any()
     props = static_values(path, "/__properties/mrd")
     assert props["scenario"] == ["paper/demo"] and props["planner"] == ["mrdstar"]
-    assert props["schema_version"] == [2] and props["robot_ids"] == list(res.start.robot_ids)
+    assert props["schema_version"] == [3] and props["robot_ids"] == list(res.start.robot_ids)
     assert props["starts"] == [v for c in res.start.starts for v in c]
     assert props["status"] == [res.end.status] and props["steps"] == [res.end.steps]
     assert props["reached"] == list(res.end.reached)
@@ -321,17 +321,23 @@ def test_summary_recordings_give_analysis_every_conflict(tmp_path: Path) -> None
 
 
 def test_full_adds_g_and_rhs_fields(tmp_path: Path) -> None:
+    """Rows where the robot's field changed (schema 3; the first at its first captured step), the values
+    exactly the planner's (tests/test_field_encoding.py checks every step and both cost models)."""
+    from mrd.analysis.decode import field_values
+
     path = tmp_path / "f.rrd"
     res = record("paper/worked-example", path, detail="full")
     rid = res.start.robot_ids[0]
     g = rows(path, f"/robots/{rid}/g", "Tensor:data")
-    assert [r["step"] for r in g] == [s.step for s in res.steps if s.robots[0].g_field is not None]
+    captured = [s for s in res.steps if s.robots[0].g_field is not None]
     assert g, "the planner captured no fields"
-    first = res.steps[0].robots[0].g_field
+    assert g[0]["step"] == captured[0].step and {r["step"] for r in g} <= {s.step for s in captured}
+    first = captured[0].robots[0].g_field
     assert first is not None
-    data = np.asarray(g[0]["Tensor:data"][0]["buffer"], dtype=np.float32).reshape(first.shape)
-    want = np.where(np.isfinite(first), first, np.nan).astype(np.float32)
-    assert np.array_equal(data, want, equal_nan=True)
+    (entity,) = [c for c in rr.chunk.RrdReader(path).store().stream().filter(content=f"/robots/{rid}/g")
+                 .to_chunks() if not c.is_static]  # fmt: skip
+    data = field_values(entity.to_record_batch().column("Tensor:data")[0].values[0])
+    assert np.array_equal(data, first)
     assert "/robots/R1/rhs" in entity_paths(path)
 
 

@@ -1,16 +1,16 @@
-"""The checking decoder: one file, robot by robot (entities gathered from all their chunks and sorted by
-step). It decodes what the bulk pass (``mrd.analysis.decode_bulk``) hands over as unusual, and its checks
-name the first problem of a file that is not a well-formed recording (a ``RecordingError``).
-``decode_bulk`` must agree with it on every well-formed file (tests/test_analysis_fastpaths.py)."""
+"""The reference decoder (a test oracle, not shipped): one file, robot by robot, entities gathered from all
+their chunks and sorted by step, written the plain way. Until issue 22 it was the production decoder of
+files the bulk pass found unusual; now ``mrd.analysis.decode_bulk`` decodes every file (split and unsorted
+entities too) and names the problem of one it refuses, and it must agree with this module on every file:
+the decoded columns of a well-formed one, and refusing the same ones (tests/test_analysis_fastpaths.py,
+tests/test_decoders_agree.py)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 import pyarrow as pa
 from mrd.analysis import names as n
 from mrd.analysis.decode import (
@@ -19,7 +19,9 @@ from mrd.analysis.decode import (
     _POSITIONS,
     _SCALARS,
     _cells,
+    _conflict_table,
     _Entity,
+    _escape_table,
     _flat,
     _head,
     _info,
@@ -29,7 +31,7 @@ from mrd.analysis.decode import (
     _sensed,
 )
 from mrd.analysis.read import ReadFile, RecordingError, _short
-from mrd.analysis.tables import MISSING_INT, PLANNER_COLUMNS, Columns, RawRun
+from mrd.analysis.tables import PLANNER_COLUMNS, Columns, RawRun
 
 from mrd import schema
 
@@ -153,65 +155,3 @@ def _planner_table(paths: list[str], temporal: dict[str, list[pa.RecordBatch]], 
     if not blocks:
         return {}
     return {c: np.concatenate([b[c] for b in blocks]) for c in PLANNER_COLUMNS[1:]}
-
-
-def _event_columns(p: Path, entity: str, e: _Entity, components: Sequence[str]) -> tuple[Columns, Any]:
-    """The per-instance lists of an event entity (one row per step, N instances), and their counts."""
-    data: Columns = {}
-    lengths = None
-    for c in components:
-        values, ls = e.lists(c)
-        if lengths is None:
-            lengths = ls
-        elif not np.array_equal(lengths, ls):
-            raise RecordingError(p, f"{entity} components have different instance counts")
-        data[c] = values
-    assert lengths is not None
-    return data, lengths
-
-
-def _robot_indices(p: Path, what: str, values: Any, index: dict[str, int]) -> npt.NDArray[np.int64]:
-    try:
-        return np.array([index[str(v)] for v in values], dtype=np.int64)
-    except KeyError as exc:
-        raise RecordingError(p, f"{what} names unknown robot {exc.args[0]!r}") from None
-
-
-def _conflict_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
-    ent = temporal.get(schema.CONFLICTS)
-    if ent is None:
-        return {}
-    e = _Entity(ent)
-    index = {rid: i for i, rid in enumerate(ids)}
-    cols = (n.HIGHER, n.LOWER, n.TARGET, n.TYPE, n.TEMPLATE, "n_cells")
-    has_new = e.has("new_cells")  # older recordings store only the rule's cells
-    data, lengths = _event_columns(p, schema.CONFLICTS, e, (*cols, "new_cells") if has_new else cols)
-    for c in (n.HIGHER, n.LOWER, n.TARGET):
-        data[c] = _robot_indices(p, "conflict", data[c], index)
-    data[n.N_CELLS_TOTAL] = np.asarray(data.pop("n_cells"), dtype=np.int64)
-    new = data.pop("new_cells") if has_new else np.full(len(data[n.N_CELLS_TOTAL]), MISSING_INT)
-    data[n.N_CELLS] = np.asarray(new, dtype=np.int64)
-    return {n.STEP: np.repeat(e.steps, lengths), **data}
-
-
-def _escape_table(p: Path, ids: list[str], temporal: dict[str, list[pa.RecordBatch]]) -> Columns:
-    ent = temporal.get(schema.ESCAPES)
-    if ent is None:
-        return {}
-    e = _Entity(ent)
-    index = {rid: i for i, rid in enumerate(ids)} | {"": -1}
-    cols = (n.ACTION, n.TRIGGER, n.CAUSE, n.CHAIN, "group", n.PLAN_STEPS)
-    has_bound = e.has(n.LOWER_BOUND)  # older recordings have no plan bound and method
-    extra = (n.LOWER_BOUND, n.PLAN_METHOD) if has_bound else ()
-    data, lengths = _event_columns(p, schema.ESCAPES, e, (*cols, *extra))
-    data[n.TRIGGER] = _robot_indices(p, "escape", data[n.TRIGGER], index)
-    groups = data.pop("group")
-    data[n.GROUP_SIZE] = np.array([len(str(g).split(",")) if g else 0 for g in groups], dtype=np.int64)
-    data[n.PLAN_STEPS] = np.asarray(data[n.PLAN_STEPS], dtype=np.int64)
-    size = len(data[n.PLAN_STEPS])
-    bound = data[n.LOWER_BOUND] if has_bound else np.full(size, MISSING_INT)
-    data[n.LOWER_BOUND] = np.asarray(bound, dtype=np.int64)
-    data[n.PLAN_METHOD] = np.asarray(data[n.PLAN_METHOD] if has_bound else [""] * size, dtype=object)
-    return {n.STEP: np.repeat(e.steps, lengths), **data}
-
-
