@@ -16,6 +16,12 @@ batch does not pay again.
 
 ``full`` detail makes the planner capture its g/rhs fields too (that cost belongs to the detail level), so
 its row is compared with the null recorder on the same capturing planner as well.
+
+The SDK's floor (second table): the chunks of each detail's file, read back and sent again by plain
+``rr.send_columns`` (one call per chunk, the same entities, components and rows) into a fresh in-memory
+stream: what Rerun alone costs to encode the same bytes (stream set-up, ingestion, encoding, footer).
+Timed in the same rounds, after each recording. mrd's share is the recording overhead (CPU above the null
+recorder's run) minus that floor: buffering, Arrow conversion, the blueprint, properties, the write.
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+import pyarrow as pa
 import rerun as rr
 from mrd.recorders import NullRecorder, Recorder, RerunRecorder, record_run
 from mrd.recorders.rerun_recorder import records_plans
@@ -39,6 +47,7 @@ from mrd.scenario import Scenario
 from mrd.scenario_files import movingai_scenario
 from mrd.simulate import iter_run
 
+DETAILS = ("summary", "standard", "full")
 MOVINGAI = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "movingai"
 MAP = MOVINGAI / "maps" / "random-32-32-10.map"
 SCEN = MOVINGAI / "scen" / "random-32-32-10-random-1.scen"
@@ -50,6 +59,55 @@ def timed(sc: Scenario, recorder: Recorder, capture: bool, plans: bool) -> tuple
     c0, t0 = time.process_time(), time.perf_counter()
     end = record_run(iter_run(sc, capture_fields=capture, plans=plans), recorder)
     return time.perf_counter() - t0, time.process_time() - c0, end.steps
+
+
+class _Batch:
+    """An Arrow array with its component descriptor (``rr.ComponentColumn`` takes any such batch)."""
+
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+        self.descriptor, self.array = descriptor, array
+
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        return self.descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def plain_calls(path: Path) -> list[tuple[str, list[rr.TimeColumn], list[rr.ComponentColumn]]]:
+    """Every data chunk of ``path`` as the arguments of one plain ``rr.send_columns`` call."""
+    calls = []
+    for chunk in rr.chunk.RrdReader(str(path)).stream().to_chunks():
+        rb = chunk.to_record_batch()
+        cols = []
+        for f in rb.schema:
+            md = f.metadata or {}
+            if md.get(b"rerun:kind") != b"data":
+                continue
+            name, arch, ctype = (md[k].decode() if k in md else None for k in (
+                b"rerun:component", b"rerun:archetype", b"rerun:component_type"))  # fmt: skip
+            desc = rr.ComponentDescriptor(name or f.name, archetype=arch, component_type=ctype)
+            arr = rb.column(f.name)
+            off = arr.offsets.to_numpy()
+            values = arr.values.slice(int(off[0]), int(off[-1] - off[0]))
+            cols.append(rr.ComponentColumn(desc, _Batch(desc, values), lengths=np.diff(off)))
+        index = [] if chunk.is_static else [rr.TimeColumn("step", sequence=rb.column("step").to_numpy())]
+        calls.append((chunk.entity_path, index, cols))
+    return calls
+
+
+def floor(calls: list[tuple[str, list[rr.TimeColumn], list[rr.ComponentColumn]]]) -> float:
+    """CPU seconds of plain ``rr.send_columns`` encoding ``calls`` into a fresh in-memory recording."""
+    gc.collect()
+    c0 = time.process_time()
+    rec = rr.RecordingStream("mrd", recording_id="floor")
+    rec.set_log_time_enabled(False)
+    stream = rr.binary_stream(recording=rec)
+    for entity, index, cols in calls:
+        rr.send_columns(entity, indexes=index, columns=cols, recording=rec)
+    rec.disconnect()
+    stream.read(flush=False)
+    return time.process_time() - c0
 
 
 def main() -> int:
@@ -83,13 +141,18 @@ def main() -> int:
             warm[name], _, steps = timed(sc, make(), capture, plans)
         times: dict[str, list[float]] = {name: [] for name in cases}
         cpu: dict[str, list[float]] = {name: [] for name in cases}
+        floors: dict[str, list[float]] = {name: [] for name in DETAILS}
+        chunks: dict[str, int] = {}
         for _ in range(args.repeats):
             for name, (make, capture, plans) in cases.items():
                 dt, dc, steps = timed(sc, make(), capture, plans)
                 times[name].append(dt)
                 cpu[name].append(dc)
-                if name in ("summary", "standard", "full"):
+                if name in DETAILS:
                     sizes[name] = (out / f"{name}.rrd").stat().st_size
+                    calls = plain_calls(out / f"{name}.rrd")
+                    chunks[name] = len(calls)
+                    floors[name].append(floor(calls))
 
     med = {name: statistics.median(v) for name, v in times.items()}
     med_cpu = {name: statistics.median(v) for name, v in cpu.items()}
@@ -113,6 +176,13 @@ def main() -> int:
         size = sizes.get(name)
         size_cols = f"{size:,} | {size / robot_steps:,.0f}" if size else "- | -"
         print(f"| {name} | {med[name]:.3f} | {ratio_s} | {med_cpu[name]:.3f} | {cpu_s} | {size_cols} |")
+    print("\nThe SDK's floor: the same chunks sent by plain `rr.send_columns` (CPU s, median)\n")
+    print("| detail | chunks | recording overhead (CPU above null) | SDK floor | mrd's share above it |")
+    print("|---|---:|---:|---:|---:|")
+    for name in DETAILS:
+        base = "null + fields" if name == "full" else "null"
+        over, fl = med_cpu[name] - med_cpu[base], statistics.median(floors[name])
+        print(f"| {name} | {chunks[name]} | {over:.3f} | {fl:.3f} | {over - fl:.3f} |")
     print(
         f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())} "
         f"(other processes inflate wall times; CPU time counts this process only)"
