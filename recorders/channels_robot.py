@@ -321,10 +321,6 @@ def encode_field(field: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.uint16]
     return np.where(finite, data, np.nan).astype(np.float32)
 
 
-def _same(a: npt.NDArray[Any], b: npt.NDArray[Any]) -> bool:
-    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
-
-
 class Fields:
     """``/robots/<id>/g`` and ``/rhs``: g/rhs fields (``encode_field``), a row only where a robot's field
     differs from its previous row (the viewer shows the latest row: what is in force). They are big:
@@ -343,12 +339,12 @@ class Fields:
             for label, arr in (("g", rs.g_field), ("rhs", rs.rhs_field)):
                 if arr is None:
                     continue
-                data = encode_field(arr)
                 key = (rs.robot, label)
                 last = self.last.get(key)
-                if last is not None and _same(last, data):
-                    continue
-                self.last[key] = data
+                if last is not None and last.shape == arr.shape and np.array_equal(last, arr):
+                    continue  # unchanged (inf == inf; a NaN never comes from the planner): no row
+                self.last[key] = np.array(arr, copy=True)  # the planner may reuse its array
+                data = encode_field(arr)
                 steps, values = self.rows.setdefault(key, ([], []))
                 steps.append(step)
                 values.append(data)
