@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mrd.escape_bounds import pair_bound
 from mrd.escape_plans import lower_bound, map_parts, refine, sequential_plan, side_by_side
 from mrd.escape_view import EscapeDecision, EscapeView
 from mrd.events import EscapeEvent
@@ -460,6 +461,7 @@ class EscapeLayer:
                     best, method = seq, "sequential"
         if best is None:
             raise failure if failure is not None else JointPlanFailed("no plan", "budget")
+        bound = pair_bound(graph, starts, goals, planner.dist)  # recorded; the solo bound chose the method
         return _Escape(group, best, 0, bound, method)
 
 

@@ -103,8 +103,9 @@ class EscapeEvent:
     group: tuple[int, ...] = ()
     plan_steps: int = 0
     lower_bound: int = 0
-    """start/replan/done: no plan for ``group`` is shorter (the longest solo breadth-first distance, the
-    robots outside the group standing still); ``plan_steps / lower_bound`` is the plan's quality."""
+    """start/replan/done: no plan for ``group`` is shorter (the robots outside the group standing still):
+    the longest solo breadth-first distance, raised by two-robot searches of the pairs that meet
+    (``mrd.escape_bounds.pair_bound``); ``plan_steps / lower_bound`` is the plan's quality."""
     method: str = ""
     """start/replan/done: ``lacam`` (LaCAM, continued as LaCAM*, refined) or ``sequential`` (one robot at
     a time, refined): mrd/escape_plans.py."""

@@ -138,20 +138,21 @@ def test_corridor_swaps_between_bays_get_everyone_home_with_short_plans(
     name: str, corner_cutting: bool
 ) -> None:
     """Before the refinement LaCAM's plan for two robots per end was 21,705 steps long and three per end
-    ran out of budget until max_steps; now every plan is within 3x its lower bound (the longest solo
-    distance, which ignores that one side must back out: the optimum itself is above 2x here), and the
-    run stays far inside the CPU bound."""
+    ran out of budget until max_steps; now every plan is within 2x its lower bound (the pair bound, which
+    counts that one side must back out; the longest solo distance alone is below half the optimum here),
+    and the run stays far inside the CPU bound."""
     r = _run_bounded(name, corner_cutting)
     assert r["ok"] and all(r["reached"]) and r["status"] == "solved"
     plans = [e for e in r["events"] if e[1] in ("start", "replan")]
     assert plans
     for _step, _action, _cause, _group, steps, bound, method in plans:
-        assert 0 < bound <= steps <= 3 * bound, (steps, bound, method)
+        assert 0 < bound <= steps <= 2 * bound, (steps, bound, method)
 
 
 def test_every_escape_plan_of_the_family_records_its_bound() -> None:
     """plan_steps >= lower_bound > 0 for every plan made (a bound above the plan would be wrong), and the
-    bound is the longest solo distance: recomputed here by a breadth-first search of our own."""
+    bound is at least the longest solo distance: recomputed here by a breadth-first search of our own
+    (the pair bound can only raise it: tests/test_escape_bounds.py checks it against the exact oracle)."""
     for name in SOLVABLE:
         sc = load_scenario(name)
         res = run(sc, "mrdstar", plans=False)
@@ -173,7 +174,7 @@ def test_every_escape_plan_of_the_family_records_its_bound() -> None:
                 solo = max(
                     _bfs(blocked, traj[i][rec.step], sc.robots[i].goal, sc.corner_cutting) for i in e.group
                 )
-                assert e.lower_bound == solo, (name, rec.step, e)
+                assert solo <= e.lower_bound, (name, rec.step, e)
 
 
 def _bfs(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], corner_cutting: bool) -> int:
