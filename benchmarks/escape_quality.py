@@ -4,15 +4,19 @@ Run: ``python benchmarks/escape_quality.py --base DIR [--movingai DIR] [--agents
 [--maps M ...] [--no-deadlock]``
 where DIR is a source tree of the commit to compare with (``git archive 3ec99b4 | tar -x -C DIR``). Each
 run is a child process (this tree, or DIR on ``PYTHONPATH``) under ``RLIMIT_CPU`` (``--cpu`` seconds; a
-run that hits it is reported as killed, with the plans it had made). Per family/map and version it
-prints: runs solved, escape plans (start/replan), median and max plan length / lower bound, the share of
-robot moves made under escape plans, and CPU seconds.
+run that hits it is reported as killed, with the plans it had made). Per family/map (MovingAI maps per
+agent count) and version it prints: runs solved, escape plans (start/replan), median and max plan
+length / lower bound, the share of robot moves made under escape plans, group sizes, how many escapes
+ran at once, and CPU seconds.
 
 The lower bound is computed here, the same way for both versions, from positions alone: at the step of
-the event, per robot of the group its breadth-first distance to its goal under the scene's move rules,
-with the robots outside the group as obstacles; the bound is the largest (plans of length 0 are left
-out). A move is "under an escape plan" when its robot belongs to the group of the escape running at that
-step (from a start/replan to its done/failed).
+the event, on the scene's true map with the robots outside the group as obstacles, the longest solo
+breadth-first distance of the group, raised by the pair bound (``mrd.escape_bounds.pair_bound`` of this
+tree: two-robot searches of the pairs whose shortest walks collide; a true lower bound, see its
+docstring); plans of length 0 are left out. A move is "under an escape plan" when its robot belongs to the
+group of an escape running at that step (from a start/replan to its done/failed; several may run at
+once). Group sizes are those of the start/replan events; "at once" is the most escapes running in one
+step.
 """
 
 from __future__ import annotations
@@ -24,7 +28,6 @@ import resource
 import statistics
 import subprocess
 import sys
-from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -58,27 +61,24 @@ for ev in iter_run(sc, "mrdstar", plans=False):
 """
 
 
-def _bfs(
-    blocked: list[list[bool]], start: tuple[int, int], goal: tuple[int, int], cut: bool, conn: int
-) -> int:
-    h, w = len(blocked), len(blocked[0])
-    dist = {start: 0}
-    queue = deque([start])
-    dirs = [(0, -1), (1, 0), (0, 1), (-1, 0)] + ([(1, -1), (1, 1), (-1, 1), (-1, -1)] if conn == 8 else [])
-    while queue:
-        c = queue.popleft()
-        if c == goal:
-            return dist[c]
-        x, y = c
-        for dx, dy in dirs:
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < w and 0 <= ny < h) or blocked[ny][nx] or (nx, ny) in dist:
-                continue
-            if dx and dy and not cut and (blocked[y][nx] or blocked[ny][x]):
-                continue
-            dist[(nx, ny)] = dist[c] + 1
-            queue.append((nx, ny))
-    return -1
+def _bound(sc: Any, pos: list[tuple[int, int]], goals: list[tuple[int, int]], group: list[int]) -> int:
+    """The solo and pair bound of ``group`` standing at ``pos`` (the others obstacles), on the true map."""
+    import numpy as np
+
+    from mrd.escape_bounds import pair_bound
+    from mrd.lacam import JointGraph, JointPlanner
+
+    walls = sc.obstacles()
+    occupied = np.zeros_like(walls)
+    inside = set(group)
+    for k, (x, y) in enumerate(pos):
+        if k not in inside:
+            occupied[y, x] = True
+    graph = JointGraph.build(walls, occupied, sc.model)
+    w = sc.width
+    starts = tuple(pos[i][1] * w + pos[i][0] for i in group)
+    ends = tuple(goals[i][1] * w + goals[i][0] for i in group)
+    return pair_bound(graph, starts, ends, JointPlanner(graph, starts, ends).dist)
 
 
 def one(tree: Path, kind: str, arg: str, agents: int, cpu: int) -> dict[str, Any]:
@@ -101,11 +101,12 @@ def one(tree: Path, kind: str, arg: str, agents: int, cpu: int) -> dict[str, Any
         [sys.executable, "-c", _CHILD, kind, arg, str(agents)],
         capture_output=True, text=True, env=env, preexec_fn=limit, check=False, cwd=str(tree),
     )  # fmt: skip
-    blocked = sc.obstacles().tolist()
     pos = [r.start for r in sc.robots]
     goals = [r.goal for r in sc.robots]
-    running: set[int] = set()
+    running: list[set[int]] = []
     ratios: list[float] = []
+    sizes: list[int] = []
+    at_once = 0
     moves = escape_moves = 0
     end: dict[str, Any] = {"end": "killed", "reached": 0, "robots": len(pos), "cpu": float(cpu)}
     for line in proc.stdout.splitlines():
@@ -114,25 +115,25 @@ def one(tree: Path, kind: str, arg: str, agents: int, cpu: int) -> dict[str, Any
             end = rec
             continue
         for action, group, plan_steps in rec["escapes"]:
+            members = set(group)
+            if action in ("start", "replan", "done", "failed"):
+                running = [g for g in running if not g & members]
             if action in ("start", "replan"):
-                running = set(group)
-                inside = set(group)
-                walls = [row[:] for row in blocked]
-                for k, (x, y) in enumerate(pos):
-                    if k not in inside:
-                        walls[y][x] = True
-                bound = max(_bfs(walls, pos[i], goals[i], sc.corner_cutting, sc.connectivity) for i in group)
+                running.append(members)
+                sizes.append(len(group))
+                bound = _bound(sc, pos, goals, list(group))
                 if bound > 0:
                     ratios.append(plan_steps / bound)
-            elif action == "failed":
-                running = set()
+        at_once = max(at_once, len(running))
+        inside = set().union(*running)
         for robot, _frm, to in rec["moves"]:
             moves += 1
-            escape_moves += robot in running
+            escape_moves += robot in inside
             pos[robot] = (to[0], to[1])
-        if any(a == "done" for a, _g, _p in rec["escapes"]):
-            running = set()
-    return {**end, "ratios": ratios, "moves": moves, "escape_moves": escape_moves}
+        done = [set(g) for a, g, _p in rec["escapes"] if a == "done"]
+        running = [g for g in running if g not in done]
+    return {**end, "ratios": ratios, "moves": moves, "escape_moves": escape_moves, "sizes": sizes,
+            "at_once": at_once}  # fmt: skip
 
 
 def main() -> None:
@@ -153,7 +154,7 @@ def main() -> None:
         jobs.append(("deadlock/", "toml", str(toml), 0))
     for m in args.maps:
         for a in args.agents:
-            jobs.append((m, "movingai", f"{args.movingai}::{m}", a))
+            jobs.append((f"{m} {a}", "movingai", f"{args.movingai}::{m}", a))
     rows = []
     for family, kind, arg, agents in jobs:
         for version, tree in (("before", args.base.resolve()), ("after", ROOT)):  # interleaved
@@ -168,8 +169,9 @@ def main() -> None:
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     print("| family / map | version | runs solved | escape plans | median plan/bound | max plan/bound "
-          "| plans > 2x | moves under escape plans | CPU s |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| plans > 2x | moves under escape plans | group sizes: median / max | at once "
+          "| CPU s |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for family in dict.fromkeys(r["family"] for r in rows):
         for version in ("before", "after"):
             sel = [r for r in rows if r["family"] == family and r["version"] == version]
@@ -179,10 +181,13 @@ def main() -> None:
             moves, esc = sum(r["moves"] for r in sel), sum(r["escape_moves"] for r in sel)
             med = f"{statistics.median(ratios):.2f}" if ratios else "-"
             mx = f"{max(ratios):.2f}" if ratios else "-"
+            sizes = [x for r in sel for x in r["sizes"]]
+            gs = f"{statistics.median(sizes):g} / {max(sizes)}" if sizes else "-"
             print(
                 f"| {family} | {version} | {solved}/{len(sel)}{f' ({killed} killed)' if killed else ''} | "
                 f"{len(ratios)} | {med} | {mx} | {sum(x > 2 for x in ratios)} | "
-                f"{100 * esc / max(moves, 1):.1f}% of {moves} | {sum(r['cpu'] for r in sel):.1f} |"
+                f"{100 * esc / max(moves, 1):.1f}% of {moves} | {gs} | {max(r['at_once'] for r in sel)} | "
+                f"{sum(r['cpu'] for r in sel):.1f} |"
             )
 
 

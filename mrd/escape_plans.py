@@ -343,22 +343,6 @@ def _others(routes: dict[int, set[int]], i: int) -> set[int]:
     return set().union(*(r for j, r in routes.items() if j != i))
 
 
-def side_by_side(
-    group_a: tuple[int, ...], plan_a: Plan, group_b: tuple[int, ...], plan_b: Plan
-) -> tuple[tuple[int, ...], Plan]:
-    """Two plans of disjoint groups in different parts of the map as one plan of their union (robots in
-    index order; each group waits at its end for the other). They cannot meet, so the plan is legal."""
-    group = tuple(sorted(group_a + group_b))
-    where = {i: (0, m) for m, i in enumerate(group_a)} | {i: (1, m) for m, i in enumerate(group_b)}
-    plans = (plan_a, plan_b)
-    steps = max(len(plan_a), len(plan_b))
-    plan = [
-        tuple(plans[w][min(t, len(plans[w]) - 1)][m] for w, m in (where[i] for i in group))
-        for t in range(steps)
-    ]
-    return group, plan
-
-
 def map_parts(blocked: np.ndarray, model: MoveModel) -> np.ndarray:
     """Connected components ``[y, x]`` of the free cells under the move model (-1 on obstacles).
 
