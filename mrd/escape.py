@@ -169,7 +169,9 @@ class EscapeLayer(EscapeSearch):
         for cluster in sorted(clusters):
             if any(self.in_group(i) for i in cluster):
                 continue  # an earlier cluster's plan took it in
-            self._start_cluster(step, cluster, deps, events)
+            cluster = [i for i in cluster if self._status[i] == ACTIVE]
+            if cluster:  # (an earlier cluster's unsolvable group may have stopped it)
+                self._start_cluster(step, cluster, deps, events)
 
     def _start_cluster(
         self, step: int, stalled: list[int], deps: dict[int, tuple[int, ...]], events: list[EscapeEvent]
@@ -194,8 +196,8 @@ class EscapeLayer(EscapeSearch):
             self.stall[i] = 0
 
     def _replace(self, absorbed: list[Escape], esc: Escape) -> None:
-        """``esc`` runs from now on, instead of the escapes it absorbed."""
-        self.escapes = [e for e in self.escapes if e not in absorbed] + [esc]
+        """``esc`` runs from now on, instead of the escapes it absorbed (a plan of no step: it is done)."""
+        self.escapes = [e for e in self.escapes if e not in absorbed] + ([esc] if len(esc.plan) > 1 else [])
 
     def _repair(self, step: int, esc: Escape, events: list[EscapeEvent]) -> None:
         """Replan when an outsider stands on the next cells, a known obstacle lies on the rest of the

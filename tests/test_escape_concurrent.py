@@ -78,3 +78,20 @@ def test_several_stuck_groups_escape_without_collisions_and_get_home(
     if solvable:
         reached = [t[-1] == r.goal for t, r in zip(res.trajectories, sc.robots, strict=True)]
         assert all(reached), (res.end.status, res.trajectories)
+
+
+def test_regression_a_cluster_stopped_by_an_earlier_unsolvable_group_is_not_planned() -> None:
+    """Found by the property test: R1's goal is walled in (it stops), so R2 cannot pass it; their group
+    grows to the whole part and is proven unsolvable, which stops R3 and R4 too; the next cluster (R3,
+    R4, stalled in the same step) was then planned as an empty group (a plan of no step, an IndexError)."""
+    truth = np.array(
+        [[0, 1, 0, 1, 1, 0, 0, 0], [0, 1, 1, 1, 1, 0, 0, 0], [0, 0, 1, 1, 1, 0, 0, 0],
+         [0, 1, 1, 1, 1, 0, 1, 1], [0, 0, 0, 0, 0, 0, 0, 0]], dtype=np.uint8,
+    )  # fmt: skip
+    robots = (RobotSpec("R1", (0, 1), (2, 0)), RobotSpec("R2", (0, 0), (0, 2)),
+              RobotSpec("R3", (5, 2), (7, 2)), RobotSpec("R4", (7, 2), (5, 2)))  # fmt: skip
+    sc = Scenario(name="t", truth=truth, robots=robots, sensing_radius=2, max_steps=300)
+    res = run(sc, "mrdstar", plans=False)
+    assert validate(res.trajectories, sc.obstacles(), sc.model).ok
+    failed = [e for rec in res.steps for e in rec.escapes if e.action == "failed"]
+    assert len(failed) == 1 and failed[0].cause.startswith("unsolvable")
