@@ -24,6 +24,12 @@ from mrd.schema_types import (
     comp,
     plain,
 )
+from mrd.schema_viewer import (
+    ESCAPING_ENTITY,
+    EXPANSIONS_AGGREGATE_ENTITY,
+    MARKER_LABELS_ENTITY,
+    REPLAN_AGGREGATE_ENTITY,
+)
 from mrd.settings import RECORDING_DETAILS
 
 SCHEMA_VERSION = 2
@@ -227,7 +233,8 @@ MARKERS_ENTITY = Entity(
     EVERY,
     (
         comp("Boxes2D:radii", "Radius", F32, "0.08", static=True),
-        comp("Boxes2D:show_labels", "ShowLabels", BOOL, "true up to 16 robots", static=True),
+        comp("Boxes2D:show_labels", "ShowLabels", BOOL, "false: hover shows a box's label; the map shows "
+             "`/world/marker_labels`", static=True),
         comp("Boxes2D:draw_order", "DrawOrder", F32, static=True),
         comp("Boxes2D:centers", "Position2D", VEC2, "cell centres"),
         comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.5"),
@@ -245,6 +252,7 @@ SENSING_ENTITY = Entity(
     SENSING, STANDARD,
     (comp("Boxes2D:centers", "Position2D", VEC2, "the robots' cells"),
      comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "`r + 0.5`: the `2r + 1` window"),
+     comp("Boxes2D:radii", "Radius", F32, "0.12: a wide faint frame, unlike a path's thin line"),
      comp("Boxes2D:colors", "Color", COLOR, "robot colour, faint")),
     "every step `0..T`, N instances; only for runs of up to 16 robots (more would cover the map); "
     "viewer only",
@@ -287,8 +295,9 @@ AUV_ENTITY = Entity(
     STANDARD,
     (
         *_BOXES[:1],
-        comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.5, 0.5"),
-        comp("Boxes2D:colors", "Color", COLOR, "robot colour"),
+        comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.25, 0.25: with the grid view's default box line "
+             "radius, 0.25, a filled square of the whole cell"),
+        comp("Boxes2D:colors", "Color", COLOR, "robot colour, translucent"),
         plain("x", INT, None, "per instance: the cell"),
         plain("y", INT),
         plain("template", STR, None, "`AUVT1`, `AUVT2`, `AUVT3`, `cell`; `robot` for the naive planner's "
@@ -397,11 +406,13 @@ RHS_ENTITY = _field("rhs")
 
 ENTITIES: tuple[Entity, ...] = (
     WORLD_ENTITY, MAP_ENTITY, GOALS_ENTITY, LEGEND_ENTITY, POSITIONS_ENTITY, DISC_ENTITY, MOVE_ENTITY,
-    MARKERS_ENTITY, SENSING_ENTITY, LABELS_ENTITY, TRAILS_ENTITY, SENSED_ENTITY, PATH_ENTITY, AUV_ENTITY,
-    BELIEF_ENTITY, DSTAR_ENTITY, EXPANSIONS_ENTITY, REPLAN_ENTITY, CONFLICTS_ENTITY, ESCAPES_ENTITY,
-    LOG_ENTITY, G_ENTITY, RHS_ENTITY,
+    MARKERS_ENTITY, MARKER_LABELS_ENTITY, ESCAPING_ENTITY, SENSING_ENTITY, LABELS_ENTITY, TRAILS_ENTITY,
+    SENSED_ENTITY, PATH_ENTITY, AUV_ENTITY, BELIEF_ENTITY, DSTAR_ENTITY, EXPANSIONS_ENTITY, REPLAN_ENTITY,
+    EXPANSIONS_AGGREGATE_ENTITY, REPLAN_AGGREGATE_ENTITY, CONFLICTS_ENTITY, ESCAPES_ENTITY, LOG_ENTITY,
+    G_ENTITY, RHS_ENTITY,
 )  # fmt: skip
-"""Every entity an mrd recording of schema 2 has (but the properties), in the order of the docs."""
+"""Every entity an mrd recording of schema 2 has (but the properties), in the order of the docs (the
+viewer-only rows for runs at scale are defined in ``mrd.schema_viewer``)."""
 
 PROPERTIES_TABLE: tuple[Property, ...] = (
     Property("scenario", "str", "start", "scenario name (`paper/demo`, `random-32-32-10-random-1-20` for "

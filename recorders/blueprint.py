@@ -15,13 +15,17 @@ from rerun.blueprint.archetypes import TextLogColumns
 from rerun.blueprint.encodings import TextLogColumn
 
 from mrd import schema
+from mrd import schema_viewer as viewer_schema
+from mrd.schema_types import Entity
+
+from .style import AUV_LINE_RADIUS
 
 PATH_RADIUS = 0.05
 """Half the width of a planned-path line, in cells."""
 PLAYBACK_FPS = 4.0
 """Steps per second when the viewer opens: slow enough to follow each robot's move."""
 LEGEND_ROBOTS = 16
-"""Time-series legends are shown up to this many robots (beyond, they list a few and hide the plot)."""
+"""Time series show a line per robot, with a legend, up to this many robots; beyond, per-step aggregates."""
 FIELD_VIEWS = 8
 """At full detail, g and rhs views (one tab each) for the first this many robots."""
 
@@ -43,6 +47,21 @@ def _y_axis(tops: Mapping[str, float] | None, series: str) -> rrb.ScalarAxis | N
 
 
 _SERIES = (("Expansions per step", schema.EXPANSIONS_ENTITY), ("Replan time (µs)", schema.REPLAN_ENTITY))
+_AGGREGATES = {schema.EXPANSIONS_ENTITY: viewer_schema.EXPANSIONS_AGGREGATE_ENTITY,
+               schema.REPLAN_ENTITY: viewer_schema.REPLAN_AGGREGATE_ENTITY}  # fmt: skip
+
+
+def _series_view(title: str, e: Entity, robot_paths: Sequence[str], axis: rrb.ScalarAxis | None,
+                 time_range: rrb.VisibleTimeRange) -> rrb.TimeSeriesView:  # fmt: skip
+    """A plot of one per-robot series: a line per robot up to ``LEGEND_ROBOTS`` robots; beyond, the sum,
+    mean and max over the robots (``/aggregates/<metric>``; a robot's own lines stay in its entity)."""
+    if len(robot_paths) <= LEGEND_ROBOTS:
+        origin, contents = schema.METRICS, [f"+ {e.at(rid)}" for rid in robot_paths]
+    else:
+        origin, contents = viewer_schema.AGGREGATES, [f"+ {_AGGREGATES[e].path}"]
+        title += f" (all {len(robot_paths)} robots)"
+    return rrb.TimeSeriesView(name=title, origin=origin, contents=contents, time_ranges=[time_range],
+                              plot_legend=rrb.PlotLegend(visible=True), axis_y=axis)  # fmt: skip
 
 
 def make_blueprint(
@@ -72,27 +91,26 @@ def make_blueprint(
         visual_bounds=rrb.VisualBounds2D(x_range=[0.0, float(width)], y_range=[0.0, float(height)]),
         background=[25, 25, 30],
         # view defaults instead of a radius per strip in the data: one value instead of a column per robot
-        defaults=[rr.LineStrips2D.from_fields(radii=PATH_RADIUS)],
+        # boxes: the AUVs' line radius (Boxes2D has no fill mode: a box of half-size 0.25 drawn with 0.25-cell
+        # lines fills its cell); boxes with radii of their own keep them
+        defaults=[
+            rr.LineStrips2D.from_fields(radii=PATH_RADIUS),
+            rr.Boxes2D.from_fields(radii=AUV_LINE_RADIUS),
+        ],
     )
     # step 0 holds every robot's initial plan (thousands of expansions on a big map): the per-step plots
     # start at step 1, so that later replans are not flattened by it
     after_initial = rrb.VisibleTimeRange(
         "step", start=rrb.TimeRangeBoundary.absolute(seq=1), end=rrb.TimeRangeBoundary.infinite()
     )
-    plot_legend = rrb.PlotLegend(visible=len(robot_paths) <= LEGEND_ROBOTS)
     legend = rrb.TextDocumentView(name="Legend", origin=schema.LEGEND)
     if detail == "summary":
         root: rrb.Container | rrb.View = rrb.Horizontal(grid, legend, column_shares=[4, 1])
     else:
         side = rrb.Vertical(
             *(
-                rrb.TimeSeriesView(
-                    name=title,
-                    origin=schema.METRICS,
-                    contents=[f"+ {e.at(rid)}" for rid in robot_paths],
-                    time_ranges=[after_initial],
-                    plot_legend=plot_legend,
-                    axis_y=_y_axis(series_tops, e.path.rsplit("/", 1)[-1]),
+                _series_view(
+                    title, e, robot_paths, _y_axis(series_tops, e.path.rsplit("/", 1)[-1]), after_initial
                 )
                 for title, e in _SERIES
             ),

@@ -26,6 +26,7 @@ from mrd.palette import robot_rgb
 from mrd.schema_types import FLOAT, INT, STR, Component, Entity
 
 from .arrow_columns import Columns, Comp, floats, ints, rgba, strs
+from .style import AUV_ALPHA, SENSING_ALPHA
 
 
 @dataclass(frozen=True)
@@ -60,8 +61,8 @@ class RunInfo:
             radius=int(start.sensing_radius),
             path_cap=path_cap,
             rgba=[rgba(robot_rgb(i)) for i in range(n)],
-            auv_rgba=[rgba((*robot_rgb(i), 220)) for i in range(n)],
-            sense_rgba=[rgba((*robot_rgb(i), 70)) for i in range(n)],
+            auv_rgba=[rgba((*robot_rgb(i), AUV_ALPHA)) for i in range(n)],
+            sense_rgba=[rgba((*robot_rgb(i), SENSING_ALPHA)) for i in range(n)],
             trail_rgba=[rgba((*robot_rgb(i), 110)) for i in range(n)],
         )
 

@@ -32,6 +32,11 @@ from .arrow_columns import (
 )
 from .blueprint import LEGEND_ROBOTS
 from .channels import Rows, RunInfo, comp
+from .channels_scale import add_aggregates
+from .style import AUV_LINE_RADIUS
+
+AUV_HALF = 0.5 - AUV_LINE_RADIUS
+"""An AUV box's half-size: its line (radius ``AUV_LINE_RADIUS``) then covers the whole cell."""
 
 FIELD_FLUSH_BYTES = 32 * 2**20
 """g/rhs fields are sent whenever this much is buffered, which bounds the memory ``full`` detail takes."""
@@ -95,6 +100,8 @@ class Series:
         self.steps: list[int] = []
         self.values: list[list[list[float]]] = [[[] for _ in range(info.n)] for _ in self.entities]
         self.tops = {"expansions": 0.0, "replan_us": 0.0}
+        self.aggregated = info.n > LEGEND_ROBOTS
+        """Beyond ``LEGEND_ROBOTS`` robots also ``/aggregates/<metric>``; ``tops`` are then the sums'."""
 
     def add(self, step: int, record: StepRecord) -> None:
         self.steps.append(step)
@@ -102,9 +109,12 @@ class Series:
         for rs in record.robots:
             expansions[rs.robot].append(float(rs.keys.expansions) if rs.keys is not None else 0.0)
             replan[rs.robot].append(float(rs.replan_us))
-            if step >= 1:
+            if step >= 1 and not self.aggregated:
                 self.tops["expansions"] = max(self.tops["expansions"], expansions[rs.robot][-1])
                 self.tops["replan_us"] = max(self.tops["replan_us"], replan[rs.robot][-1])
+        if step >= 1 and self.aggregated:
+            for metric, values in zip(self.tops, self.values, strict=True):
+                self.tops[metric] = max(self.tops[metric], sum(v[-1] for v in values))
 
     def end(self, end: RunEnd) -> None:
         pass
@@ -124,6 +134,9 @@ class Series:
                 cols.add(e.at(name), comp(e["Scalars:scalars"]), values[i])
                 if per_row_colors:
                     cols.add(e.at(name), comp(e.temporal()[-1]), colors[i])
+        if self.aggregated:
+            for metric, values in zip(self.tops, self.values, strict=True):
+                add_aggregates(cols, metric, values)
         self.steps = []
         self.values = [[[] for _ in range(info.n)] for _ in self.entities]
         return [cols]
@@ -225,7 +238,7 @@ class Auvs:
         auv_x, auv_y = cat_ints([c[0] for c in self.cells]), cat_ints([c[1] for c in self.cells])
         boxes = {
             "Boxes2D:centers": slices(vec2(centres(auv_x, auv_y)), n_auv),
-            "Boxes2D:half_sizes": slices(vec2(np.full((len(auv_x), 2), 0.5, dtype=np.float32)), n_auv),
+            "Boxes2D:half_sizes": slices(vec2(np.full((len(auv_x), 2), AUV_HALF, dtype=np.float32)), n_auv),
             "Boxes2D:colors": slices(pa.array(np.repeat(np.asarray(info.auv_rgba, np.uint32), n_auv)), n_auv),
         }
         plain = [c for c in e.components if c.rerun is None]  # x, y, template, source

@@ -15,7 +15,16 @@ from mrd.schema_types import Entity
 
 from .arrow_columns import STRIP2, Columns, centres, rgba, strs, vec2
 from .channels import RunInfo, comp
-from .style import CONFLICT_COLOR, ESCAPE_COLOR, LABEL_ROBOTS, SENSED_COLOR, TRAIL_STEPS, UNREACHED_COLOR
+from .channels_scale import Escaping, MarkerLabels
+from .style import (
+    CONFLICT_COLOR,
+    ESCAPE_COLOR,
+    LABEL_ROBOTS,
+    SENSED_COLOR,
+    SENSING_LINE_RADIUS,
+    TRAIL_STEPS,
+    UNREACHED_COLOR,
+)
 from .style import heading_arrows as _arrows
 
 _POS, _DISC, _LABELS = schema.POSITIONS_ENTITY, schema.DISC_ENTITY, schema.LABELS_ENTITY
@@ -101,6 +110,8 @@ class Positions:
         colors = pa.array(np.tile(np.asarray(info.sense_rgba, np.uint32), rows))
         cols.add(_SENSING.path, comp(_SENSING["Boxes2D:centers"]), vec2(xy), per_row)
         cols.add(_SENSING.path, comp(_SENSING["Boxes2D:half_sizes"]), vec2(half), per_row)
+        radii = pa.array(np.full(len(xy), SENSING_LINE_RADIUS, dtype=np.float32))
+        cols.add(_SENSING.path, comp(_SENSING["Boxes2D:radii"]), radii, per_row)
         cols.add(_SENSING.path, comp(_SENSING["Boxes2D:colors"]), colors, per_row)
 
     def _trails(self, cols: Columns, xy: np.ndarray, per_row: pa.Array) -> None:
@@ -174,9 +185,11 @@ class Sensed:
 
 class Markers:
     """``/world/markers``: from standard detail on, outlines on robots that got AUVs from a conflict (red)
-    or that the escape layer moves (amber) at a step, cleared by an empty row at the next step without any;
+    or that an escape event names (amber) at a step, cleared by an empty row at the next step without any;
     at every detail, at step ``T``, a grey outline on each robot not at its goal, labelled with why it stood
-    still last (a failed run should not show robots sitting there with nothing said)."""
+    still last (a failed run should not show robots sitting there with nothing said). Their labels on the
+    map, one per cell (``/world/marker_labels``), and the robots under an escape plan (``/world/escaping``)
+    are rows of ``channels_scale``, kept here."""
 
     entity = schema.MARKERS_ENTITY
 
@@ -191,6 +204,8 @@ class Markers:
         self.ys: list[int] = []
         self.labels: list[str] = []
         self.colors: list[int] = []
+        self.map_labels = MarkerLabels(info)
+        self.escaping = Escaping(info)
 
     def add(self, step: int, record: StepRecord) -> None:
         for rs in record.robots:
@@ -200,22 +215,25 @@ class Markers:
                 self.why_still[rs.robot] = rs.wait_reason or rs.action
         if not self.info.standard:
             return
+        self.escaping.add(step, record)
         ids, pos = self.info.ids, [rs.position for rs in record.robots]
-        marks: dict[int, tuple[str, int]] = {}
+        marks: dict[int, tuple[list[str], int]] = {}
         for ev in record.escapes:
             if ev.action in ("start", "replan", "guard"):
                 for r in ev.group:
-                    marks[r] = (f"escape ({ev.action})", rgba(ESCAPE_COLOR))
+                    marks[r] = ([f"escape ({ev.action})"], rgba(ESCAPE_COLOR))
         for c in record.conflicts:
-            text = f"{c.kind}: {ids[c.higher]} > {ids[c.lower]}"
+            text = f"{c.kind} {ids[c.higher]}>{ids[c.lower]}"
             old = marks.get(c.target)
-            marks[c.target] = (f"{old[0]}; {text}" if old else text, rgba(CONFLICT_COLOR))
+            marks[c.target] = ([*old[0], text] if old else [text], rgba(CONFLICT_COLOR))
         if marks or self.marked:
-            self._row(step, [(pos[r], label, color) for r, (label, color) in sorted(marks.items())])
+            self._row(step, [(pos[r], texts, color) for r, (texts, color) in sorted(marks.items())],
+                      labelled=self.info.n <= LABEL_ROBOTS)  # fmt: skip
         self.marked = bool(marks)
 
     def end(self, end: RunEnd) -> None:
         """The row at step T (it also clears the markers of step T-1)."""
+        self.escaping.end(end.steps)
         left = [i for i, ok in enumerate(end.reached) if not ok]
         if not left and not self.marked:
             return
@@ -223,26 +241,28 @@ class Markers:
         for i in left:
             why = self.why_still[i]
             label = f"{self.info.ids[i]} not at its goal" + (f" ({why})" if why else "")
-            marks.append((end.final_positions[i], label, rgba(UNREACHED_COLOR)))
-        self._row(end.steps, marks)
+            marks.append((end.final_positions[i], [label], rgba(UNREACHED_COLOR)))
+        self._row(end.steps, marks, labelled=True)
         self.marked = False
 
-    def _row(self, step: int, marks: list[tuple[tuple[int, int], str, int]]) -> None:
+    def _row(self, step: int, marks: list[tuple[tuple[int, int], list[str], int]], labelled: bool) -> None:
         self.steps.append(step)
         self.counts.append(len(marks))
-        for (x, y), label, color in marks:
+        for (x, y), texts, color in marks:
             self.xs.append(x)
             self.ys.append(y)
-            self.labels.append(label)
+            self.labels.append("; ".join(texts))
             self.colors.append(color)
+        self.map_labels.row(step, [(cell, texts) for cell, texts, _ in marks] if labelled else [])
 
     def columns(self) -> list[Columns]:
+        out = self.map_labels.columns() + self.escaping.columns()
         if not self.steps:
-            return []
+            return out
         e = self.entity
         cols = Columns(self.steps)
         counts = _boxes(cols, e, self.xs, self.ys, 0.5, self.counts)
         cols.add(e.path, comp(e["Boxes2D:colors"]), pa.array(self.colors, pa.uint32()), counts)
         cols.add(e.path, comp(e["Boxes2D:labels"]), strs(self.labels), counts)
         self.steps, self.counts, self.xs, self.ys, self.labels, self.colors = [], [], [], [], [], []
-        return [cols]
+        return [cols, *out]

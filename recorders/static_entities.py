@@ -10,13 +10,14 @@ import pyarrow as pa
 import rerun as rr
 
 from mrd import schema
+from mrd import schema_viewer as viewer_schema
 from mrd.events import RunStart
 from mrd.palette import robot_rgb
 
 from .arrow_columns import Columns, centres, strs
 from .blueprint import LEGEND_ROBOTS
 from .channels import RunInfo, comp
-from .style import LABEL_ROBOTS, LEGEND_TEXT, MAP_CLASSES
+from .style import AGGREGATE_COLORS, ESCAPE_COLOR, LABEL_ROBOTS, LEGEND_TEXT, MAP_CLASSES
 
 
 def log_static(rec: rr.RecordingStream, info: RunInfo, start: RunStart) -> None:
@@ -34,10 +35,11 @@ def log_static(rec: rr.RecordingStream, info: RunInfo, start: RunStart) -> None:
     rec.log(schema.GOALS_ENTITY.path, goals, static=True)
     rec.log(schema.LEGEND_ENTITY.path, rr.TextDocument(LEGEND_TEXT, media_type="text/markdown"), static=True)
     show = info.n <= LABEL_ROBOTS
-    # labelled on the map only for a few robots: at 50 the labels cover the robots (hover shows them); the
-    # final step's "not at its goal" markers are labelled always
-    markers = rr.Boxes2D.from_fields(radii=0.08, show_labels=show, draw_order=35.0)
+    # a box's own label takes the box's colour (red on grey): the map shows /world/marker_labels in white,
+    # one per cell, instead; hover shows a box's full label
+    markers = rr.Boxes2D.from_fields(radii=0.08, show_labels=False, draw_order=35.0)
     rec.log(schema.MARKERS_ENTITY.path, markers, static=True)
+    _log_scale(rec, info)
     if show:  # the ids in white (a disc's own label takes the disc's colour: unreadable on dark ones)
         labels = rr.Points2D.from_fields(
             labels=info.ids, colors=[255, 255, 255], radii=0.0, show_labels=True, draw_order=40.0
@@ -53,6 +55,21 @@ def log_static(rec: rr.RecordingStream, info: RunInfo, start: RunStart) -> None:
         rec.log(schema.POSITIONS_ENTITY.path, batch, static=True)
         return
     _per_robot(info).send(rec)
+
+
+def _log_scale(rec: rr.RecordingStream, info: RunInfo) -> None:
+    """The static parts of the entities of ``channels_scale``: marker labels (every detail), the escaping
+    robots' frames, and beyond ``LEGEND_ROBOTS`` robots the aggregate plot lines."""
+    labels = rr.Points2D.from_fields(colors=[255, 255, 255], radii=0.0, show_labels=True, draw_order=45.0)
+    rec.log(viewer_schema.MARKER_LABELS_ENTITY.path, labels, static=True)
+    if not info.standard:
+        return
+    frames = rr.Boxes2D.from_fields(radii=0.1, colors=[ESCAPE_COLOR], draw_order=33.0)
+    rec.log(viewer_schema.ESCAPING_ENTITY.path, frames, static=True)
+    if info.n > LEGEND_ROBOTS:
+        for e in (viewer_schema.EXPANSIONS_AGGREGATE_ENTITY, viewer_schema.REPLAN_AGGREGATE_ENTITY):
+            lines = rr.SeriesLines(colors=list(AGGREGATE_COLORS), names=list(viewer_schema.AGGREGATE_STATS))
+            rec.log(e.path, lines, static=True)
 
 
 def _log_map(rec: rr.RecordingStream, start: RunStart) -> None:

@@ -25,6 +25,15 @@ TRAIL_STEPS = 6
 LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
+AUV_ALPHA = 110
+"""Opacity of an AUV's fill (0-255): the map and the robot under it stay visible."""
+AUV_LINE_RADIUS = 0.25
+"""The grid view's default box line radius: an AUV box of half-size 0.25 drawn with it fills its cell."""
+SENSING_ALPHA = 45
+SENSING_LINE_RADIUS = 0.12
+"""A sensing window is a wide faint frame: unlike a planned path's thin opaque line (radius 0.05)."""
+AGGREGATE_COLORS = ((235, 235, 235), (250, 170, 0), (230, 40, 40))
+"""The lines of ``/aggregates/<metric>``: sum white, mean amber, max red."""
 LEGEND_TEXT = """\
 **Map**: light cells free, dark cells obstacles, lavender cells obstacles that are hidden until sensed;
 black outlines are the cells sensed so far.
@@ -35,12 +44,16 @@ heading arrow, its goal as a small dot, its planned path as a line.
 **AUVs**: translucent squares in a robot's colour are cells blocked *for that robot* this step
 (artificial untraversable vertices, docs/auv-templates.md).
 
-**Trails and windows**: a darker line behind a robot is where it was over its last steps; a thin square
-in its colour is its sensing window (up to 16 robots).
+**Trails and windows**: a darker line behind a robot is where it was over its last steps; a wide faint
+frame in its colour is its sensing window (drawn up to 16 robots).
 
-**Markers**: a red outline is a robot that got AUVs from a conflict this step (the label names the rule),
-an amber one a robot that the escape layer moves; at the last step a grey one is a robot that did not reach
-its goal, labelled with why it stood still.
+**Markers**: a red outline is a robot that got AUVs from a conflict this step (the white label names the
+rule, `+2` when two more apply; up to 16 robots, beyond hover the outline), an amber one a robot that an
+escape event names; a thin amber frame marks each robot that follows an escape plan, until the plan ends.
+At the last step a grey outline is a robot that did not reach its goal, labelled with why it stood still.
+
+**Plots**: up to 16 robots a line per robot; beyond, the sum, mean and max over all robots at each step
+(a robot's own series: `/metrics/<id>/`).
 
 Select a robot in the blueprint panel (`/robots/<id>`) to see its path, AUVs, moves and D* Lite keys.
 """

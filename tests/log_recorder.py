@@ -14,7 +14,7 @@ import rerun as rr
 import rerun_bindings
 
 from mrd import __version__
-from mrd.events import RunEnd, RunStart, StepRecord
+from mrd.events import RobotStep, RunEnd, RunStart, StepRecord
 
 
 def _names(ids: tuple[str, ...]) -> list[str]:
@@ -56,6 +56,10 @@ class LogRecorder:
         ))  # fmt: skip
         self.rec.log("/world/map", rr.SegmentationImage(start.truth.astype(np.uint8)), static=True)
         self.sensed: set[tuple[int, int]] = set()
+        self.width, self.height = int(width), int(height)
+        self.escaping: set[int] = set()
+        self.escape_marked = self.marked = False
+        self.why_still = [""] * len(self.ids)
 
     def step(self, record: StepRecord) -> None:
         rec, ids, t = self.rec, self.ids, record.step
@@ -99,15 +103,69 @@ class LogRecorder:
                 plan_steps=np.asarray([e.plan_steps for e in es], np.int64),
                 lower_bound=np.asarray([e.lower_bound for e in es], np.int64),
             ))  # fmt: skip
+        if self.detail != "summary":
+            self._viewer_rows(record, robots)
+        for rs in robots:
+            if rs.action == "move":
+                self.why_still[rs.robot] = ""
+            elif rs.action in ("wait", "stopped"):
+                self.why_still[rs.robot] = rs.wait_reason or rs.action
         new = {c for rs in robots for c in rs.discovered} - self.sensed
         if new and self.detail != "summary":
             self.sensed |= new
             cells = sorted(self.sensed, key=lambda c: (c[1], c[0]))
             rec.log("/world/sensed", rr.Boxes2D(centers=_centres(cells), half_sizes=[0.4, 0.4]))
 
+    def _viewer_rows(self, record: StepRecord, robots: list[RobotStep]) -> None:
+        """What the viewer draws at scale (docs/recording-schema.md): the aggregates of the plots beyond 16
+        robots, the robots under an escape plan, the markers' labels (one per cell, up to 16 robots)."""
+        rec, n = self.rec, len(robots)
+        if n > 16:
+            expansions = [float(rs.keys.expansions) if rs.keys else 0.0 for rs in robots]
+            replan = [float(rs.replan_us) for rs in robots]
+            for path, values in (("/aggregates/expansions", expansions), ("/aggregates/replan_us", replan)):
+                rec.log(path, rr.Scalars([sum(values), sum(values) / n, max(values)]))
+        for e in record.escapes:
+            if e.action in ("start", "replan"):
+                self.escaping |= set(e.group)
+            if e.action in ("done", "failed"):
+                self.escaping -= set(e.group)
+        if self.escaping or self.escape_marked:
+            cells = [rs.position for rs in robots if rs.robot in self.escaping]
+            half = [[0.4, 0.4]] * len(cells)
+            rec.log("/world/escaping", rr.Boxes2D(centers=_centres(cells), half_sizes=half))
+        self.escape_marked = bool(self.escaping)
+        texts: dict[int, list[str]] = {}
+        for e in record.escapes:
+            if e.action in ("start", "replan", "guard"):
+                for r in e.group:
+                    texts[r] = [f"escape ({e.action})"]
+        for c in record.conflicts:
+            texts.setdefault(c.target, []).append(f"{c.kind} {self.ids[c.higher]}>{self.ids[c.lower]}")
+        if texts or self.marked:
+            shown = sorted(texts.items()) if n <= 16 else []
+            self._labels([(robots[r].position, t) for r, t in shown])
+        self.marked = bool(texts)
+
+    def _labels(self, marks: list[tuple[tuple[int, int], list[str]]]) -> None:
+        w, h = self.width, self.height
+        margin = min(w / 2, max(1.5, w / 8))
+        anchors = [(min(max(x + 0.5, margin), w - margin), y + 1.0 if y < h - 1 else max(y - 1.0, 0.0))
+                   for (x, y), _ in marks]  # fmt: skip
+        labels = [t[0] + (f" +{len(t) - 1}" if len(t) > 1 else "") for _, t in marks]
+        self.rec.log("/world/marker_labels", rr.Points2D(np.asarray(anchors, np.float32).reshape(-1, 2),
+                                                         labels=labels))  # fmt: skip
+
     def end(self, end: RunEnd) -> None:
         self.rec.set_time("step", sequence=end.steps)
         self.rec.log("/positions", rr.Points2D(_centres(list(end.final_positions))))
+        if self.escape_marked:
+            self.rec.log("/world/escaping", rr.Boxes2D(centers=np.zeros((0, 2), np.float32), half_sizes=[]))
+        left = [i for i, ok in enumerate(end.reached) if not ok]
+        if left or (self.marked and self.detail != "summary"):
+            why = [f" ({self.why_still[i]})" if self.why_still[i] else "" for i in left]
+            self._labels([(end.final_positions[i], [f"{self.ids[i]} not at its goal{w}"])
+                          for i, w in zip(left, why, strict=True)])  # fmt: skip
         self.rec.send_property("mrd", rr.AnyValues(
             status=end.status, steps=np.int64(end.steps), reached=list(end.reached),
             final_positions=[v for c in end.final_positions for v in c],
