@@ -21,6 +21,7 @@ import numpy.typing as npt
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon, Rectangle
 from matplotlib.ticker import MaxNLocator
 from mrd.analysis import metrics as m
@@ -45,6 +46,8 @@ RUN_METRICS = (
 ROBOT_METRICS = (n.LENGTH, n.DEVIATION, n.DEVIATION_VS_SOLO, n.WAITS, n.MOVES, n.REPLANS)
 METRIC_CHOICES = RUN_METRICS + ROBOT_METRICS
 START, GOAL, OVERLAP = "#2ca02c", "#d62728", (1.0, 0.92, 0.2)
+LEGEND_ROBOTS = 12
+"""A trajectory figure's legend lists this many robots; beyond, one entry says how many it omits."""
 
 
 def _figure(size: tuple[int, int], dpi: int) -> Figure:
@@ -200,7 +203,10 @@ def _trajectory_legend(
     if hidden_unseen.any():
         extra.append(Patch(facecolor="0.8", hatch="..", label="hidden, never seen"))
     lines, _ = ax.get_legend_handles_labels()
-    handles: list[Any] = [*lines[:12], *extra]
+    handles: list[Any] = [*lines[:LEGEND_ROBOTS], *extra]
+    if len(lines) > LEGEND_ROBOTS:  # say so: a legend that stops at R12 reads as a run of 12 robots
+        omitted = len(lines) - LEGEND_ROBOTS
+        handles.append(Line2D([], [], linestyle="none", label=f"+{omitted} more robots not listed"))
     ax.legend(
         handles=handles,
         loc="upper center",

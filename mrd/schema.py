@@ -252,7 +252,7 @@ SENSING_ENTITY = Entity(
     SENSING, STANDARD,
     (comp("Boxes2D:centers", "Position2D", VEC2, "the robots' cells"),
      comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "`r + 0.5`: the `2r + 1` window"),
-     comp("Boxes2D:radii", "Radius", F32, "0.12: a wide faint frame, unlike a path's thin line"),
+     comp("Boxes2D:radii", "Radius", F32, "0.02: thinner than a planned path"),
      comp("Boxes2D:colors", "Color", COLOR, "robot colour, faint")),
     "every step `0..T`, N instances; only for runs of up to 16 robots (more would cover the map); "
     "viewer only",
@@ -275,7 +275,7 @@ LABELS_ENTITY = Entity(
 TRAILS_ENTITY = Entity(
     TRAILS, STANDARD,
     (comp("LineStrips2D:strips", "LineStrip2D", STRIP, "one per robot: its last 6 cells, cell centres"),
-     comp("LineStrips2D:colors", "Color", COLOR, "robot colour, translucent")),
+     comp("LineStrips2D:colors", "Color", COLOR, "robot colour, alpha 110 (drawn as a darker shade)")),
     "every step `0..T`, N strips; viewer only",
 )  # fmt: skip
 PATH_ENTITY = Entity(
@@ -295,9 +295,9 @@ AUV_ENTITY = Entity(
     STANDARD,
     (
         *_BOXES[:1],
-        comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.25, 0.25: with the grid view's default box line "
-             "radius, 0.25, a filled square of the whole cell"),
-        comp("Boxes2D:colors", "Color", COLOR, "robot colour, translucent"),
+        comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.02, 0.02: with the grid view's default box line "
+             "radius, 0.28, a filled square about 0.6 cells wide"),
+        comp("Boxes2D:colors", "Color", COLOR, "robot colour, alpha 110 (drawn as a darker shade)"),
         plain("x", INT, None, "per instance: the cell"),
         plain("y", INT),
         plain("template", STR, None, "`AUVT1`, `AUVT2`, `AUVT3`, `cell`; `robot` for the naive planner's "

@@ -29,8 +29,8 @@ MARKER_LABELS_ENTITY = Entity(
         comp("Points2D:draw_order", "DrawOrder", F32, static=True),
         comp("Points2D:positions", "Position2D", VEC2, "where a label is drawn: the bottom edge of the "
              "marked cell, moved inside the map (at the map's edges a label fell off it)"),
-        comp("Points2D:labels", "Text", STR, "one per marked cell: its first marker's label, `+k` when the "
-             "cell has `k` more (e.g. `crowding R1>R2 +2`); at `T` `R2 not at its goal (<why>)`"),
+        comp("Points2D:labels", "Text", STR, "one per marked cell: its first marker's rule, `+k` when the "
+             "cell has `k` more (e.g. `crowding +2`, `escape start`); at `T` `R2 not at its goal (<why>)`"),
     ),
     "a row at each step of `/world/markers` (standard and full), with conflict and escape labels only for "
     "runs of up to 16 robots (beyond, hover a marker for its label); every detail: the row at `T` for "

@@ -91,8 +91,8 @@ def make_blueprint(
         visual_bounds=rrb.VisualBounds2D(x_range=[0.0, float(width)], y_range=[0.0, float(height)]),
         background=[25, 25, 30],
         # view defaults instead of a radius per strip in the data: one value instead of a column per robot
-        # boxes: the AUVs' line radius (Boxes2D has no fill mode: a box of half-size 0.25 drawn with 0.25-cell
-        # lines fills its cell); boxes with radii of their own keep them
+        # boxes: the AUVs' line radius (Boxes2D has no fill mode: a tiny box drawn with 0.28-cell lines is a
+        # filled square); boxes with radii of their own keep them
         defaults=[
             rr.LineStrips2D.from_fields(radii=PATH_RADIUS),
             rr.Boxes2D.from_fields(radii=AUV_LINE_RADIUS),

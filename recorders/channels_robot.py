@@ -33,10 +33,7 @@ from .arrow_columns import (
 from .blueprint import LEGEND_ROBOTS
 from .channels import Rows, RunInfo, comp
 from .channels_scale import add_aggregates
-from .style import AUV_LINE_RADIUS
-
-AUV_HALF = 0.5 - AUV_LINE_RADIUS
-"""An AUV box's half-size: its line (radius ``AUV_LINE_RADIUS``) then covers the whole cell."""
+from .style import AUV_HALF
 
 FIELD_FLUSH_BYTES = 32 * 2**20
 """g/rhs fields are sent whenever this much is buffered, which bounds the memory ``full`` detail takes."""

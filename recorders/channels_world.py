@@ -221,9 +221,9 @@ class Markers:
         for ev in record.escapes:
             if ev.action in ("start", "replan", "guard"):
                 for r in ev.group:
-                    marks[r] = ([f"escape ({ev.action})"], rgba(ESCAPE_COLOR))
+                    marks[r] = ([f"escape {ev.action}"], rgba(ESCAPE_COLOR))
         for c in record.conflicts:
-            text = f"{c.kind} {ids[c.higher]}>{ids[c.lower]}"
+            text = f"{c.kind}: {ids[c.higher]} > {ids[c.lower]}"
             old = marks.get(c.target)
             marks[c.target] = ([*old[0], text] if old else [text], rgba(CONFLICT_COLOR))
         if marks or self.marked:
@@ -253,7 +253,9 @@ class Markers:
             self.ys.append(y)
             self.labels.append("; ".join(texts))
             self.colors.append(color)
-        self.map_labels.row(step, [(cell, texts) for cell, texts, _ in marks] if labelled else [])
+        # on the map the rule only (the robots are the outlined ones; hover or the log names them)
+        short = [(cell, [t.split(":")[0] if ": " in t else t for t in texts]) for cell, texts, _ in marks]
+        self.map_labels.row(step, short if labelled else [])
 
     def columns(self) -> list[Columns]:
         out = self.map_labels.columns() + self.escaping.columns()

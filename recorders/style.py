@@ -26,12 +26,16 @@ LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
 AUV_ALPHA = 110
-"""Opacity of an AUV's fill (0-255): the map and the robot under it stay visible."""
-AUV_LINE_RADIUS = 0.25
-"""The grid view's default box line radius: an AUV box of half-size 0.25 drawn with it fills its cell."""
-SENSING_ALPHA = 45
-SENSING_LINE_RADIUS = 0.12
-"""A sensing window is a wide faint frame: unlike a planned path's thin opaque line (radius 0.05)."""
+"""An AUV's colour alpha: the 0.47 viewer draws lines (and so box outlines) without blending, and a
+colour with alpha comes out as a darker shade of the robot's colour, which sets AUVs apart from discs."""
+AUV_LINE_RADIUS = 0.28
+"""The grid view's default box line radius: an AUV box of half-size ``AUV_HALF`` drawn with it is a filled
+rounded square about 0.6 cells wide (Boxes2D has no fill mode; a box as large as its line's radius still
+showed a hole), the cell's map still showing around it."""
+AUV_HALF = 0.02
+SENSING_ALPHA = 70
+SENSING_LINE_RADIUS = 0.02
+"""A sensing window's line: thinner than a planned path's (radius 0.05)."""
 AGGREGATE_COLORS = ((235, 235, 235), (250, 170, 0), (230, 40, 40))
 """The lines of ``/aggregates/<metric>``: sum white, mean amber, max red."""
 LEGEND_TEXT = """\
@@ -41,15 +45,15 @@ black outlines are the cells sensed so far.
 **Robots**: a disc in the robot's colour (R1 red, R2 green, R3 blue, R4 orange, then 60 more), its
 heading arrow, its goal as a small dot, its planned path as a line.
 
-**AUVs**: translucent squares in a robot's colour are cells blocked *for that robot* this step
-(artificial untraversable vertices, docs/auv-templates.md).
+**AUVs**: filled squares in a darker shade of a robot's colour are cells blocked *for that robot* this
+step (artificial untraversable vertices, docs/auv-templates.md).
 
-**Trails and windows**: a darker line behind a robot is where it was over its last steps; a wide faint
-frame in its colour is its sensing window (drawn up to 16 robots).
+**Trails and windows**: a darker line behind a robot is where it was over its last steps; a hairline
+square in its colour is its sensing window (drawn up to 16 robots).
 
 **Markers**: a red outline is a robot that got AUVs from a conflict this step (the white label names the
 rule, `+2` when two more apply; up to 16 robots, beyond hover the outline), an amber one a robot that an
-escape event names; a thin amber frame marks each robot that follows an escape plan, until the plan ends.
+escape event names; an amber frame marks each robot that follows an escape plan, until the plan ends.
 At the last step a grey outline is a robot that did not reach its goal, labelled with why it stood still.
 
 **Plots**: up to 16 robots a line per robot; beyond, the sum, mean and max over all robots at each step

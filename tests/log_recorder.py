@@ -139,9 +139,9 @@ class LogRecorder:
         for e in record.escapes:
             if e.action in ("start", "replan", "guard"):
                 for r in e.group:
-                    texts[r] = [f"escape ({e.action})"]
+                    texts[r] = [f"escape {e.action}"]
         for c in record.conflicts:
-            texts.setdefault(c.target, []).append(f"{c.kind} {self.ids[c.higher]}>{self.ids[c.lower]}")
+            texts.setdefault(c.target, []).append(c.kind)
         if texts or self.marked:
             shown = sorted(texts.items()) if n <= 16 else []
             self._labels([(robots[r].position, t) for r, t in shown])

@@ -102,3 +102,56 @@ def test_cells_have_the_paper_colours(tmp_path: Path) -> None:
     assert y[0] > 0.85 and y[1] > 0.8 and y[2] < 0.4
     hidden = np.mean([colour(5.2 + 0.15 * i, 4.2 + 0.15 * j) for i in range(5) for j in range(5)], axis=0)
     assert 0.3 < hidden.mean() < 0.7 and np.ptp(hidden) < 0.1  # discovered hidden obstacle: grey (hatched)
+
+
+def test_the_trajectory_legend_says_how_many_robots_it_omits() -> None:
+    truth = np.zeros((10, 10), dtype=np.uint8)
+    trajs = [[(i % 10, i // 10), (i % 10, i // 10)] for i in range(30)]
+    goals = [(i % 10, i // 10) for i in range(30)]
+    fig = pl.trajectory_figure(truth, trajs, goals)
+    texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert [t for t in texts if t.startswith("R")] == [f"R{i + 1}" for i in range(12)]
+    assert "+18 more robots not listed" in texts
+    few = pl.trajectory_figure(truth, trajs[:5], goals[:5])
+    assert not [t.get_text() for t in few.axes[0].get_legend().get_texts() if "more" in t.get_text()]
+
+
+def test_animate_writes_a_gif_with_a_frame_per_step(runs: Path, tmp_path: Path) -> None:
+    from mrd.analysis.load import load_run
+    from PIL import Image
+
+    rrd = runs / "demo-mrdstar.rrd"
+    out = tmp_path / "run.gif"
+    r = runner.invoke(app, ["plot", str(rrd), "--animate", str(out), "--size", "300x300"])
+    assert r.exit_code == 0, r.stderr
+    steps = int(load_run(rrd).info["steps"])
+    with Image.open(out) as gif:
+        assert gif.format == "GIF" and gif.size == (300, 300)
+        assert gif.n_frames == steps + 1  # the starts, then the cells after each step
+        gif.seek(0)
+        first = np.asarray(gif.convert("RGB"), dtype=np.int64)
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=np.int64)
+    assert (np.abs(first - last).sum(axis=2) > 60).sum() > 50  # the robots moved
+
+
+def test_animation_errors_are_one_line(runs: Path, tmp_path: Path) -> None:
+    import matplotlib.animation as animation
+
+    rrd = str(runs / "demo-mrdstar.rrd")
+    r = runner.invoke(app, ["plot", rrd, "-o", str(tmp_path / "x.gif")])
+    assert r.exit_code == 2 and r.stderr.startswith("error: ") and "--animate" in r.stderr
+    r = runner.invoke(app, ["plot", rrd, "--animate", str(tmp_path / "x.webm")])
+    assert r.exit_code == 2 and r.stderr.startswith("error: ") and ".gif" in r.stderr
+    r = runner.invoke(app, ["plot", str(runs), "--animate", str(tmp_path / "x.gif")])
+    assert r.exit_code == 2 and r.stderr.startswith("error: --animate draws one run")
+    r = runner.invoke(app, ["plot", rrd])
+    assert r.exit_code == 2 and r.stderr.startswith("error: ")
+    mp4 = tmp_path / "x.mp4"
+    r = runner.invoke(app, ["plot", rrd, "--animate", str(mp4), "--size", "200x200"])
+    if animation.writers.is_available("ffmpeg"):
+        assert r.exit_code == 0 and mp4.stat().st_size > 0, r.stderr
+    else:
+        assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "ffmpeg" in r.stderr, r.stderr
+        assert r.stderr.startswith("error: ") and not mp4.exists()
+    assert {p.name for p in tmp_path.iterdir()} <= {"x.mp4"}  # nothing half-written

@@ -121,7 +121,8 @@ def test_one_label_per_marked_cell(recorded: list[Any]) -> None:
     for r in rows_:
         targets = {c.target for c in conflicts.get(r["step"], ())}
         if targets:
-            assert len(r["Points2D:labels"]) == len(targets) == len({tuple(p) for p in r["Points2D:positions"]})
+            anchors = {tuple(p) for p in r["Points2D:positions"]}
+            assert len(r["Points2D:labels"]) == len(targets) == len(anchors)
 
 
 def test_a_not_at_goal_label_in_a_corner_stays_on_the_map(tmp_path: Path) -> None:

@@ -145,6 +145,20 @@ def stable_screenshot(viewer: Any, view_id: Any) -> bytes:
     raise RuntimeError(f"the viewer's picture did not settle in {MAX_SHOTS} captures")
 
 
+def _loaded(viewer: Any) -> tuple[Any, int]:
+    """The viewer's state once the opened recording's ``step`` timeline is there, and its last step (a
+    large file is still loading right after ``open``: readiness, with a generous wall backstop)."""
+    deadline = time.monotonic() + START_BACKSTOP_SECONDS
+    while True:
+        state = viewer.get_state()
+        ends = [t.end for r in state.recordings for t in r.timelines if t.name == "step"]
+        if ends and state.views:
+            return state, max(ends)
+        if time.monotonic() > deadline:
+            raise RuntimeError("the viewer did not load the recording's step timeline")
+        time.sleep(0.1)  # polling for readiness, not a settle time
+
+
 def render(
     rrd: Path,
     steps: Sequence[int | str],
@@ -159,8 +173,7 @@ def render(
     written: list[Path] = []
     with headless_viewer(port) as viewer:
         viewer.open(str(rrd.resolve()))
-        state = viewer.get_state()
-        last = max(t.end for r in state.recordings for t in r.timelines if t.name == "step")
+        state, last = _loaded(viewer)
         view_id = None
         if view != "all":
             matches = [v.view_id for v in state.views if v.name == view]

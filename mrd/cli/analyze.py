@@ -14,7 +14,7 @@ import shutil
 import sys
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, cast
+from typing import TYPE_CHECKING, Annotated, Any, NamedTuple, cast
 
 import typer
 
@@ -27,7 +27,6 @@ from mrd.errors import MrdError, quote
 
 if TYPE_CHECKING:  # imported lazily at run time: `mrd --help` should not load pandas and rerun
     import pandas as pd
-    from matplotlib.figure import Figure
 
     from mrd.analysis.deadlocks import Distance
     from mrd.analysis.report import Analysis, Options
@@ -346,9 +345,17 @@ def compare_command(
         typer.echo(compare_text(tables))
 
 
-def _trajectory_figure(path: Path, wh: tuple[int, int], dpi: int) -> Figure:
-    """One run's trajectories over its map (like the paper's Figs. 43-54)."""
-    from mrd.analysis import plot as pl
+class _Drawing(NamedTuple):
+    truth: Any
+    trajectories: list[Any]
+    goals: list[tuple[int, int]]
+    robot_ids: list[str]
+    sensed: Any
+    title: str
+
+
+def _run_drawing(path: Path) -> _Drawing:
+    """The arguments of a trajectory figure (or animation) of one run (like the paper's Figs. 43-54)."""
     from mrd.analysis.load import RecordingError, load_run
     from mrd.analysis.metrics import trajectories
 
@@ -363,20 +370,51 @@ def _trajectory_figure(path: Path, wh: tuple[int, int], dpi: int) -> Figure:
         f"{i['scenario']} · {i['planner']} · seed {i['seed']}\n"
         f"{i['status']} after {i['steps']} steps, {i['robots']} robots"
     )
-    return pl.trajectory_figure(
-        run.truth, trajs, goals, run.robots["robot_id"].tolist(), run.sensed, title=title, size=wh, dpi=dpi
-    )
+    return _Drawing(run.truth, trajs, goals, run.robots["robot_id"].tolist(), run.sensed, title)
+
+
+def _plot_run(path: Path, output: Path | None, animate: Path | None, wh: tuple[int, int], dpi: int,
+              fps: int) -> list[Path]:  # fmt: skip
+    """A run's still figure to ``output`` and/or its animation to ``animate``; the files written."""
+    from mrd.analysis import animation as an
+    from mrd.analysis import plot as pl
+
+    writer = an.writer_for(animate, fps) if animate is not None else None  # before anything is written
+    drawing = _run_drawing(path)
+    written = []
+    if output is not None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        pl.save(pl.trajectory_figure(*drawing, wh, dpi), output)
+        written.append(output)
+    if animate is not None and writer is not None:
+        animate.parent.mkdir(parents=True, exist_ok=True)
+        _, anim = an.animation_figure(*drawing, wh, dpi)
+        an.save_animation(anim, animate, writer)
+        written.append(animate)
+    return written
 
 
 @app.command("plot")
 def plot_command(
     path: Annotated[Path, typer.Argument(metavar="RUN.rrd|DIR", help="One recording, or a folder of them.")],
     output: Annotated[
-        Path,
+        Path | None,
         typer.Option(
             "--out", "-o", "--output", metavar="FILE", help="Image file to write (.png, .svg, .pdf)."
         ),
-    ],
+    ] = None,
+    animate: Annotated[
+        Path | None,
+        typer.Option(
+            "--animate",
+            metavar="FILE",
+            help="Also (or instead) write one run's animation, a frame per step: .gif, or .mp4 when an "
+            "ffmpeg binary is on the PATH.",
+        ),
+    ] = None,
+    fps: Annotated[
+        int, typer.Option("--fps", metavar="N", min=1, max=60, help="Frames (steps) per second of --animate.")
+    ] = 4,
     metric: Annotated[
         str | None,
         typer.Option(
@@ -413,19 +451,41 @@ def plot_command(
         raise fail(f"{path}: no such file or directory")
     if metric is not None and metric not in pl.METRIC_CHOICES:
         raise fail(f"unknown metric {quote(metric)}; choose from {', '.join(pl.METRIC_CHOICES)}")
+    one_run = path.is_file() and metric is None
+    _check_plot_outputs(output, animate, one_run)
     try:
-        if path.is_file() and metric is None:
-            fig = _trajectory_figure(path, _parse_size(size) if size else pl.DEFAULT_SIZE, dpi)
+        if one_run:
+            wh = _parse_size(size) if size else pl.DEFAULT_SIZE
+            written = _plot_run(path, output, animate, wh, dpi, fps)
         else:
+            if output is None:
+                raise fail("a metric plot is an image: give -o FILE")
             wh = _parse_size(size) if size else (900, 600)
             analysis = _run_analysis([path])
             fig = pl.metric_figure(
                 analysis.run_table, analysis.robot_table, metric or "success_rate", size=wh, dpi=dpi
             )
-        output.parent.mkdir(parents=True, exist_ok=True)
-        pl.save(fig, output)
+            output.parent.mkdir(parents=True, exist_ok=True)
+            pl.save(fig, output)
+            written = [output]
     except OSError as exc:  # a full disk, a read-only folder...: nothing is left under the name
-        raise fail(f"-o {output}: {exc.strerror or exc}") from None
+        raise fail(f"{exc.filename or output or animate}: {exc.strerror or exc}") from None
     except ValueError as exc:
         raise fail(str(exc)) from None
-    typer.echo(f"wrote {output}")
+    for f in written:
+        typer.echo(f"wrote {f}")
+
+
+def _check_plot_outputs(output: Path | None, animate: Path | None, one_run: bool) -> None:
+    """One ``error:`` line for outputs that cannot be written as asked, before anything is read."""
+    from mrd.analysis.animation import ANIMATION_FORMATS
+
+    if output is None and animate is None:
+        raise fail("say where to write: -o FILE (an image) and/or --animate FILE (.gif, .mp4)")
+    if output is not None and output.suffix.lower() in ANIMATION_FORMATS:
+        raise fail(f"-o {output}: a still image would be a single frame; write an animation with "
+                   f"--animate {output}")  # fmt: skip
+    if animate is not None and not one_run:
+        raise fail("--animate draws one run: give a .rrd file, without --metric")
+    if animate is not None and animate.suffix.lower() not in ANIMATION_FORMATS:
+        raise fail(f"--animate {animate}: write a .gif or an .mp4, not {animate.suffix or 'no suffix'}")
