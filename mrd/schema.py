@@ -275,7 +275,7 @@ LABELS_ENTITY = Entity(
 TRAILS_ENTITY = Entity(
     TRAILS, STANDARD,
     (comp("LineStrips2D:strips", "LineStrip2D", STRIP, "one per robot: its last 6 cells, cell centres"),
-     comp("LineStrips2D:colors", "Color", COLOR, "robot colour, alpha 110 (drawn as a darker shade)")),
+     comp("LineStrips2D:colors", "Color", COLOR, "robot colour, translucent")),
     "every step `0..T`, N strips; viewer only",
 )  # fmt: skip
 PATH_ENTITY = Entity(
@@ -295,9 +295,8 @@ AUV_ENTITY = Entity(
     STANDARD,
     (
         *_BOXES[:1],
-        comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.02, 0.02: with the grid view's default box line "
-             "radius, 0.28, a filled square about 0.6 cells wide"),
-        comp("Boxes2D:colors", "Color", COLOR, "robot colour, alpha 110 (drawn as a darker shade)"),
+        comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.5, 0.5"),
+        comp("Boxes2D:colors", "Color", COLOR, "robot colour"),
         plain("x", INT, None, "per instance: the cell"),
         plain("y", INT),
         plain("template", STR, None, "`AUVT1`, `AUVT2`, `AUVT3`, `cell`; `robot` for the naive planner's "

@@ -18,8 +18,6 @@ from mrd import schema
 from mrd import schema_viewer as viewer_schema
 from mrd.schema_types import Entity
 
-from .style import AUV_LINE_RADIUS
-
 PATH_RADIUS = 0.05
 """Half the width of a planned-path line, in cells."""
 PLAYBACK_FPS = 4.0
@@ -91,12 +89,7 @@ def make_blueprint(
         visual_bounds=rrb.VisualBounds2D(x_range=[0.0, float(width)], y_range=[0.0, float(height)]),
         background=[25, 25, 30],
         # view defaults instead of a radius per strip in the data: one value instead of a column per robot
-        # boxes: the AUVs' line radius (Boxes2D has no fill mode: a tiny box drawn with 0.28-cell lines is a
-        # filled square); boxes with radii of their own keep them
-        defaults=[
-            rr.LineStrips2D.from_fields(radii=PATH_RADIUS),
-            rr.Boxes2D.from_fields(radii=AUV_LINE_RADIUS),
-        ],
+        defaults=[rr.LineStrips2D.from_fields(radii=PATH_RADIUS)],
     )
     # step 0 holds every robot's initial plan (thousands of expansions on a big map): the per-step plots
     # start at step 1, so that later replans are not flattened by it

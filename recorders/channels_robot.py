@@ -33,7 +33,6 @@ from .arrow_columns import (
 from .blueprint import LEGEND_ROBOTS
 from .channels import Rows, RunInfo, comp
 from .channels_scale import add_aggregates
-from .style import AUV_HALF
 
 FIELD_FLUSH_BYTES = 32 * 2**20
 """g/rhs fields are sent whenever this much is buffered, which bounds the memory ``full`` detail takes."""
@@ -235,7 +234,7 @@ class Auvs:
         auv_x, auv_y = cat_ints([c[0] for c in self.cells]), cat_ints([c[1] for c in self.cells])
         boxes = {
             "Boxes2D:centers": slices(vec2(centres(auv_x, auv_y)), n_auv),
-            "Boxes2D:half_sizes": slices(vec2(np.full((len(auv_x), 2), AUV_HALF, dtype=np.float32)), n_auv),
+            "Boxes2D:half_sizes": slices(vec2(np.full((len(auv_x), 2), 0.5, dtype=np.float32)), n_auv),
             "Boxes2D:colors": slices(pa.array(np.repeat(np.asarray(info.auv_rgba, np.uint32), n_auv)), n_auv),
         }
         plain = [c for c in e.components if c.rerun is None]  # x, y, template, source

@@ -25,14 +25,8 @@ TRAIL_STEPS = 6
 LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
-AUV_ALPHA = 110
-"""An AUV's colour alpha: the 0.47 viewer draws lines (and so box outlines) without blending, and a
-colour with alpha comes out as a darker shade of the robot's colour, which sets AUVs apart from discs."""
-AUV_LINE_RADIUS = 0.28
-"""The grid view's default box line radius: an AUV box of half-size ``AUV_HALF`` drawn with it is a filled
-rounded square about 0.6 cells wide (Boxes2D has no fill mode; a box as large as its line's radius still
-showed a hole), the cell's map still showing around it."""
-AUV_HALF = 0.02
+AUV_ALPHA = 220
+"""An AUV's colour alpha (as before issue 21): the 0.47 viewer does not blend lines (box outlines)."""
 SENSING_ALPHA = 70
 SENSING_LINE_RADIUS = 0.02
 """A sensing window's line: thinner than a planned path's (radius 0.05)."""
@@ -45,8 +39,8 @@ black outlines are the cells sensed so far.
 **Robots**: a disc in the robot's colour (R1 red, R2 green, R3 blue, R4 orange, then 60 more), its
 heading arrow, its goal as a small dot, its planned path as a line.
 
-**AUVs**: filled squares in a darker shade of a robot's colour are cells blocked *for that robot* this
-step (artificial untraversable vertices, docs/auv-templates.md).
+**AUVs**: squares outlined in a robot's colour are cells blocked *for that robot* this step (artificial
+untraversable vertices, docs/auv-templates.md).
 
 **Trails and windows**: a darker line behind a robot is where it was over its last steps; a hairline
 square in its colour is its sensing window (drawn up to 16 robots).
