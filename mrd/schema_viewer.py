@@ -34,7 +34,7 @@ MARKER_LABELS_ENTITY = Entity(
     ),
     "a row at each step of `/world/markers` (standard and full), with conflict and escape labels only for "
     "runs of up to 16 robots (beyond, hover a marker for its label); every detail: the row at `T` for "
-    "robots not at their goals; viewer only",
+    "robots not at their goals (labelled up to 16 robots, or when at most 16 are left); viewer only",
 )
 ESCAPING_ENTITY = Entity(
     ESCAPING,

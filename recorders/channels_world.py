@@ -242,7 +242,8 @@ class Markers:
             why = self.why_still[i]
             label = f"{self.info.ids[i]} not at its goal" + (f" ({why})" if why else "")
             marks.append((end.final_positions[i], [label], rgba(UNREACHED_COLOR)))
-        self._row(end.steps, marks, labelled=True)
+        # labelled when few are left (140 labels would hide the map; hover shows each)
+        self._row(end.steps, marks, labelled=self.info.n <= LABEL_ROBOTS or len(left) <= LABEL_ROBOTS)
         self.marked = False
 
     def _row(self, step: int, marks: list[tuple[tuple[int, int], list[str], int]], labelled: bool) -> None:

@@ -164,8 +164,9 @@ class LogRecorder:
         left = [i for i, ok in enumerate(end.reached) if not ok]
         if left or (self.marked and self.detail != "summary"):
             why = [f" ({self.why_still[i]})" if self.why_still[i] else "" for i in left]
-            self._labels([(end.final_positions[i], [f"{self.ids[i]} not at its goal{w}"])
-                          for i, w in zip(left, why, strict=True)])  # fmt: skip
+            marks = [(end.final_positions[i], [f"{self.ids[i]} not at its goal{w}"])
+                     for i, w in zip(left, why, strict=True)]  # fmt: skip
+            self._labels(marks if len(self.ids) <= 16 or len(left) <= 16 else [])
         self.rec.send_property("mrd", rr.AnyValues(
             status=end.status, steps=np.int64(end.steps), reached=list(end.reached),
             final_positions=[v for c in end.final_positions for v in c],
