@@ -25,6 +25,13 @@ TRAIL_STEPS = 6
 LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
+AUV_ALPHA = 220
+"""An AUV's colour alpha (as before issue 21): the 0.47 viewer does not blend lines (box outlines)."""
+SENSING_ALPHA = 70
+SENSING_LINE_RADIUS = 0.02
+"""A sensing window's line: thinner than a planned path's (radius 0.05)."""
+AGGREGATE_COLORS = ((235, 235, 235), (250, 170, 0), (230, 40, 40))
+"""The lines of ``/aggregates/<metric>``: sum white, mean amber, max red."""
 LEGEND_TEXT = """\
 **Map**: light cells free, dark cells obstacles, lavender cells obstacles that are hidden until sensed;
 black outlines are the cells sensed so far.
@@ -32,15 +39,19 @@ black outlines are the cells sensed so far.
 **Robots**: a disc in the robot's colour (R1 red, R2 green, R3 blue, R4 orange, then 60 more), its
 heading arrow, its goal as a small dot, its planned path as a line.
 
-**AUVs**: translucent squares in a robot's colour are cells blocked *for that robot* this step
-(artificial untraversable vertices, docs/auv-templates.md).
+**AUVs**: squares outlined in a robot's colour are cells blocked *for that robot* this step (artificial
+untraversable vertices, docs/auv-templates.md).
 
-**Trails and windows**: a darker line behind a robot is where it was over its last steps; a thin square
-in its colour is its sensing window (up to 16 robots).
+**Trails and windows**: a darker line behind a robot is where it was over its last steps; a hairline
+square in its colour is its sensing window (drawn up to 16 robots).
 
-**Markers**: a red outline is a robot that got AUVs from a conflict this step (the label names the rule),
-an amber one a robot that the escape layer moves; at the last step a grey one is a robot that did not reach
-its goal, labelled with why it stood still.
+**Markers**: a red outline is a robot that got AUVs from a conflict this step (the white label names the
+rule, `+2` when two more apply; up to 16 robots, beyond hover the outline), an amber one a robot that an
+escape event names; an amber frame marks each robot that follows an escape plan, until the plan ends.
+At the last step a grey outline is a robot that did not reach its goal, labelled with why it stood still.
+
+**Plots**: up to 16 robots a line per robot; beyond, the sum, mean and max over all robots at each step
+(a robot's own series: `/metrics/<id>/`).
 
 Select a robot in the blueprint panel (`/robots/<id>`) to see its path, AUVs, moves and D* Lite keys.
 """
