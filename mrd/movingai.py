@@ -30,6 +30,7 @@ import numpy as np
 from mrd.errors import MapFormatError, quote
 from mrd.grid import FREE, MAX_MAP_CELLS, OBSTACLE, Cell, CellState, Grid
 from mrd.inputs import read_input_text
+from mrd.settings import DEFAULT_MAX_STEPS, MOVINGAI_STEPS_PER_OPTIMAL
 
 MAP_CHARS: dict[str, CellState] = {
     ".": FREE,
@@ -222,3 +223,16 @@ def parse_scen(text: str, source: str = "<string>") -> list[ScenRow]:
 def read_scen(path: str | Path) -> list[ScenRow]:
     """Read a MovingAI ``.scen`` file."""
     return parse_scen(read_text(path), str(path))
+
+
+def scaled_max_steps(rows: list[ScenRow]) -> int:
+    """The default step limit for a MovingAI instance of these rows (the agents used):
+    ``max(DEFAULT_MAX_STEPS, MOVINGAI_STEPS_PER_OPTIMAL * ceil(longest optimal_length))``.
+
+    The longest solo optimum bounds the makespan from below; four times it leaves room for the waits and
+    escapes of a crowded run, and the floor of 500 keeps every small instance's limit as it was.
+    ``optimal_length`` is octile (a diagonal counts sqrt(2)), at least the 8-connected step count, and
+    at least 1/sqrt(2) of the 4-connected one, so the limit is at least 2.8x the solo steps either way.
+    """
+    longest = max((r.optimal_length for r in rows), default=0.0)
+    return max(DEFAULT_MAX_STEPS, MOVINGAI_STEPS_PER_OPTIMAL * math.ceil(longest - 1e-6))

@@ -23,7 +23,7 @@ from mrd.errors import MapFormatError, MrdError, ScenarioError, quote, shown
 from mrd.grid import Cell
 from mrd.inputs import read_input_text
 from mrd.scenario import TRUTH_FREE, TRUTH_HIDDEN, TRUTH_KNOWN, RobotSpec, Scenario
-from mrd.settings import DEFAULT_MAX_STEPS, DEFAULT_SENSING_RADIUS, SETTING_FIELDS, SETTING_NAMES
+from mrd.settings import DEFAULT_SENSING_RADIUS, SETTING_FIELDS, SETTING_NAMES
 
 _TOP_KEYS: dict[str, type] = {
     "name": str, "description": str, **{k: f.metadata["type"] for k, f in SETTING_FIELDS.items()},
@@ -245,12 +245,14 @@ def movingai_scenario(
     cost: str = "unit",
     corner_cutting: bool = False,
     sensing_radius: int = DEFAULT_SENSING_RADIUS,
-    max_steps: int = DEFAULT_MAX_STEPS,
+    max_steps: int | None = None,
     seed: int = 0,
     connectivity: int = 8,
 ) -> Scenario:
-    """The first ``agents`` rows of a .scen as robots R1..RN in that priority order; all obstacles known."""
-    from mrd.movingai import read_map, read_scen
+    """The first ``agents`` rows of a .scen as robots R1..RN in that priority order; all obstacles known.
+
+    ``max_steps`` None: the instance's scaled default (``mrd.movingai.scaled_max_steps`` of those rows)."""
+    from mrd.movingai import read_map, read_scen, scaled_max_steps
 
     grid = read_map(map_path)
     rows = read_scen(scen_path)
@@ -276,7 +278,7 @@ def movingai_scenario(
         corner_cutting=corner_cutting,
         connectivity=connectivity,
         sensing_radius=sensing_radius,
-        max_steps=max_steps,
+        max_steps=scaled_max_steps(rows[:agents]) if max_steps is None else max_steps,
         seed=seed,
         source=str(scen_path),
     )

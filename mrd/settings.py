@@ -26,6 +26,9 @@ CONNECTIVITIES: tuple[int, ...] = get_args(Connectivity)
 DEFAULT_SENSING_RADIUS = 3
 """The paper's 48 cells around the robot: a 7x7 window."""
 DEFAULT_MAX_STEPS = 500
+MOVINGAI_STEPS_PER_OPTIMAL = 4
+"""MovingAI input's default step limit: ``max(DEFAULT_MAX_STEPS, 4 x ceil(longest optimal length))`` of
+the agents used (``mrd.movingai.scaled_max_steps``; docs/decisions.md, "A step limit that scales")."""
 INT64_MAX = 2**63 - 1
 """Recordings and result tables store the integer settings as int64."""
 

@@ -96,7 +96,9 @@ ConnectivityOption = Annotated[
 ]  # fmt: skip
 StepsOption = Annotated[
     int | None,
-    typer.Option("--max-steps", min=1, metavar="N", help=_setting_help("max_steps", "MovingAI default: 500")),
+    typer.Option("--max-steps", min=1, metavar="N", help=_setting_help(
+        "max_steps", "default 500; MovingAI: max(500, 4 x the longest optimal length of the agents used)"
+    )),
 ]  # fmt: skip
 DetailOption = Annotated[
     str,
@@ -192,7 +194,8 @@ def movingai_from_options(
     """The MovingAI scenario named by --map/--scen/--agents, None if none of them is given.
 
     Settings not given are ``RunSettings``' defaults: unit cost, no corner cutting (the benchmark's
-    rule), 8-connectivity, sensing radius 3, 500 steps.
+    rule), 8-connectivity, sensing radius 3, and the instance's scaled step limit
+    (``mrd.movingai.scaled_max_steps``).
     """
     from mrd.scenario_files import movingai_scenario
 

@@ -73,6 +73,7 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
     from mrd.analysis import names as n
     from mrd.analysis.from_events import RunCollector
     from mrd.analysis.metrics import robot_metrics
+    from mrd.run_outcome import escape_state
 
     collector = RunCollector()
     events: list[Event] = [result.start, *result.steps, result.end]
@@ -107,6 +108,7 @@ def run_summary(result: RunResult, obstacles: Any, model: Any) -> dict[str, Any]
         "validation": report.counts(),
         "conflicts": {str(k): int(v) for k, v in sorted(dict(kinds).items())},
         "escapes": {a: int(actions[a]) for a in ESCAPE_ACTIONS if a in actions},
+        "escape_state": escape_state(result.steps).as_dict(result.start.robot_ids),
     }
 
 
@@ -171,6 +173,11 @@ def run_command(
             summary["scenario"], planner, summary["status"], summary["steps"], reached, len(summary["robots"])
         )
     )
+    if summary["status"] == "max_steps":
+        from mrd.run_outcome import escape_state
+
+        state = escape_state(result.steps).describe(result.start.robot_ids)
+        typer.echo(f"max_steps ({sc.max_steps}) reached: {state}")
     typer.echo(f"{'robot':8} {'reached':8} {'moves':>6} {'length':>9}  start -> goal")
     for r in summary["robots"]:
         typer.echo(
