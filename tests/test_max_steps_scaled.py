@@ -91,27 +91,26 @@ def mrd(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_a_run_that_hits_max_steps_in_an_escape_says_so() -> None:
-    """deadlock/corridor-12-swap-2: two robots at each end of a 1-wide, 12-cell corridor swap sides; no
-    robot can reach its goal without all four passing each other, so at the first escape every robot is
+    """deadlock/corridor-12-swap-3: three robots at each end of a 1-wide, 12-cell corridor swap sides; no
+    robot can reach its goal without all six passing each other, so at the first escape every robot is
     in it, and 12 steps (the corridor's length) are too few for any robot to arrive."""
-    full = json.loads(mrd("run", "deadlock/corridor-12-swap-2", "--json").stdout)
+    full = json.loads(mrd("run", "deadlock/corridor-12-swap-3", "--json").stdout)
     assert full["status"] == "solved" and full["escape_state"] == {
         "in_escape": [],
         "failed": 0,
         "started": full["escapes"]["start"],
     }
-    out = mrd("run", "deadlock/corridor-12-swap-2", "--max-steps", "12", "--json")
+    out = mrd("run", "deadlock/corridor-12-swap-3", "--max-steps", "12", "--json")
     cut = json.loads(out.stdout)
     assert cut["status"] == "max_steps" and cut["steps"] == 12
     assert not any(r["reached"] for r in cut["robots"])
-    if cut["escapes"].get("start"):  # the escape has begun by step 12 (it does today: at step 12)
-        assert cut["escape_state"]["in_escape"] == ["R1", "R2", "R3", "R4"]
-    text = mrd("run", "deadlock/corridor-12-swap-2", "--max-steps", "12").stdout
+    assert cut["escapes"].get("start") == 1  # the escape begins at step 9 (stall window)
+    assert cut["escape_state"] == {
+        "in_escape": ["R1", "R2", "R3", "R4", "R5", "R6"],
+        "failed": 0,
+        "started": 1,
+    }
+    text = mrd("run", "deadlock/corridor-12-swap-3", "--max-steps", "12").stdout
     line = [ln for ln in text.splitlines() if ln.startswith("max_steps (12) reached: ")]
     assert len(line) == 1, text
-    n = len(cut["escape_state"]["in_escape"])
-    assert line[0].endswith(
-        f"{n} robot{'s' if n != 1 else ''} in an escape"
-        + (" (R1, R2, R3, R4)" if n else "")
-        + ", 0 failed escapes"
-    )
+    assert line[0].endswith("6 robots in an escape (R1, R2, R3, R4, R5, R6), 0 failed escapes")
