@@ -10,13 +10,15 @@ import os
 import re
 import tomllib
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mrd import __version__
+from mrd.batch.plan_sources import PlanSource, ReplayedPlan, failed_plan_id, plan_digest, replay_plan
 from mrd.batch.results import RUNS_DIR
 from mrd.batch.spec import BatchSpec, BuiltinSource, FileSource, MovingAISource, SpecError
 from mrd.errors import MrdError
+from mrd.grid import Cell
 from mrd.inputs import read_input_text
 from mrd.scenario import Scenario
 from mrd.scenario_files import read_toml
@@ -28,7 +30,8 @@ class RunTask:
     """Everything a worker needs for one run (picklable; the scenario travels with it)."""
 
     run_id: str
-    scenario: Scenario
+    scenario: Scenario | None
+    """None only for a plan file that cannot run (``failure`` says why)."""
     planner: str
     source: str
     map_name: str
@@ -39,10 +42,19 @@ class RunTask:
     rrd: str | None = None
     """Absolute path of the recording to write, None when ``detail = "none"``."""
     rrd_rel: str | None = None
+    paths: tuple[tuple[Cell, ...], ...] | None = None
+    """A replayed plan's paths (``mrd.batch.plan_sources``): the run replays them instead of planning."""
+    extra: tuple[tuple[str, str], ...] = ()
+    """A replayed plan's ``RunStart.extra`` (its file and format, the file's fields)."""
+    failure: str = ""
+    """Why a plan file cannot run: the worker writes this ``error`` row and runs nothing."""
+    label: str = ""
+    """The scenario column of a run without a scenario (the plan file's stem)."""
 
 
-def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
-    """Short hash of a run's canonical inputs: the same on every machine and Python process."""
+def run_id(scenario: Scenario, planner: str, version: str = __version__, plan: str | None = None) -> str:
+    """Short hash of a run's canonical inputs: the same on every machine and Python process; ``plan``
+    (a replayed plan's ``plan_digest``) is a key only when given, so other runs keep their ids."""
     import numpy as np
 
     truth = np.ascontiguousarray(scenario.truth, dtype=np.uint8)
@@ -56,6 +68,7 @@ def run_id(scenario: Scenario, planner: str, version: str = __version__) -> str:
         # was Scenario.extra (never set, since removed): kept as {} so that every run id, and so the resume of
         # an existing batch folder, stays what it was
         "extra": {},
+        **({"plan": plan} if plan is not None else {}),
     }
     text = json.dumps(canon, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
@@ -104,8 +117,7 @@ def scenarios_of(spec: BatchSpec) -> Iterator[tuple[Scenario, str, str]]:
                 for path in source.paths:
                     sc = read_scenario(path)
                     yield sc.with_settings(**shared), source.pattern, _map_name_of(path, sc.name)
-            else:
-                assert isinstance(source, MovingAISource)
+            elif isinstance(source, MovingAISource):
                 for agents in source.agents:
                     sc = movingai_scenario(source.map, source.scen, agents, **shared)
                     yield sc, f"{source.map.name} + {source.scen.name}", source.map.stem
@@ -131,11 +143,30 @@ class Plan:
     """Runs named twice by the spec (overlapping sources): run once."""
 
 
+def _replay_task(rp: ReplayedPlan, source: PlanSource, spec: BatchSpec, out_dir: Path) -> RunTask:
+    """The run of one plan file (``mrd.batch.plan_sources``): a replay, or an error row to write."""
+    task = RunTask("", rp.scenario, rp.planner, source.pattern, source.map.stem, spec.detail, spec.time_limit,
+                   spec.plugins)  # fmt: skip
+    if rp.scenario is None:
+        rid = failed_plan_id(rp.path, __version__)
+        return replace(task, run_id=rid, failure=rp.error, label=rp.path.stem)
+    rid = run_id(rp.scenario, rp.planner, plan=plan_digest(rp.paths))
+    rel = f"{RUNS_DIR}/{recording_name(rp.scenario, rp.planner, rid)}" if spec.detail != "none" else None
+    rrd = str(out_dir / rel) if rel else None
+    return replace(task, run_id=rid, rrd=rrd, rrd_rel=rel, paths=rp.paths, extra=rp.extra)
+
+
 def plan_runs(spec: BatchSpec, out: str | os.PathLike[str]) -> Plan:
     """Every run of the spec, loading (and so validating) every scenario; raises SpecError."""
     out_dir = Path(out).resolve()
     tasks: dict[str, RunTask] = {}
     dup = 0
+    for plans in spec.sources:
+        if isinstance(plans, PlanSource):
+            for path in plans.paths:
+                task = _replay_task(replay_plan(path, plans, spec.shared_settings), plans, spec, out_dir)
+                dup += task.run_id in tasks
+                tasks.setdefault(task.run_id, task)
     for sc, source, mname in _connectivity_sweep(scenarios_of(spec), spec.connectivity):
         seeds = spec.seeds if spec.seeds is not None else (sc.seed,)
         for seed in seeds:

@@ -155,7 +155,8 @@ def _write_manifest(out: Path, spec: BatchSpec, plan: Plan) -> None:
         "mrd_version": __version__,
         "python": sys.version.split()[0],
         "runs": [
-            {"run_id": t.run_id, "scenario": t.scenario.name, "planner": t.planner, "seed": t.scenario.seed}
+            {"run_id": t.run_id, "scenario": t.scenario.name if t.scenario else t.label, "planner": t.planner,
+             "seed": t.scenario.seed if t.scenario else None}
             for t in plan.tasks
         ],
     }

@@ -24,6 +24,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from mrd.batch.plan_sources import PlanSource, read_plan_source
 from mrd.builtin import datasets_root
 from mrd.errors import MrdError, quote
 from mrd.inputs import read_input_text
@@ -60,7 +61,7 @@ _TOP_KEYS: dict[str, str] = {
     "detail": " or ".join(repr(d) for d in DETAILS),
     "plugins": "a list of strings",
 }
-_SOURCE_KEYS = ("builtin", "file", "map", "scen", "agents")
+_SOURCE_KEYS = ("builtin", "file", "map", "scen", "agents", "plans")
 
 
 class SpecError(MrdError):
@@ -100,7 +101,7 @@ class MovingAISource:
     key: str
 
 
-Source = BuiltinSource | FileSource | MovingAISource
+Source = BuiltinSource | FileSource | MovingAISource | PlanSource
 
 
 @dataclass(frozen=True)
@@ -258,7 +259,7 @@ def _planners(planners: Any, at: _Input) -> tuple[str, ...]:
 
     register_entry_points()
     if planners is _MISSING:
-        raise SpecError(at.src, "planners", "missing (a list of planner names)")
+        return ()  # parse_spec: only a spec of plans sources alone may go without
     if not isinstance(planners, list) or not planners or not all(isinstance(p, str) for p in planners):
         raise at.bad("planners", planners)
     for k, p in enumerate(planners):
@@ -348,6 +349,8 @@ def parse_spec(data: dict[str, Any], path: Path) -> BatchSpec:
         if key not in _TOP_KEYS:
             raise SpecError(at.src, key, f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
     values = {name: read(data.get(key, _MISSING), at) for key, (name, read) in _READERS.items()}
+    if not values["planners"] and not all(isinstance(s, PlanSource) for s in values["sources"]):
+        raise SpecError(at.src, "planners", "missing (a list of planner names)")
     values["name"] = values["name"] or path.stem
     values["description"] = values["description"] or ""
     return BatchSpec(path=path, **values)
@@ -373,12 +376,15 @@ def _source(entry: Any, key: str, src: str, base: Path) -> Source:
         entry = {"file": entry} if entry.endswith(".toml") else {"builtin": entry}
     if not isinstance(entry, dict):
         raise SpecError(src, key, f"must be a string or a table, got {quote(entry)}")
+    if "plans" in entry:
+        return read_plan_source(entry, key, src, base)
     unknown = [k for k in entry if k not in _SOURCE_KEYS]
     if unknown:
         raise SpecError(src, f"{key}.{unknown[0]}", f"unknown key (known: {', '.join(_SOURCE_KEYS)})")
     kinds = [k for k in ("builtin", "file", "map") if k in entry]
     if len(kinds) != 1:
-        raise SpecError(src, key, "needs exactly one of builtin = ..., file = ..., or map/scen/agents")
+        why = "needs exactly one of builtin = ..., file = ..., map/scen/agents or plans/map"
+        raise SpecError(src, key, why)
     kind = kinds[0]
     if kind != "map":
         extra = [k for k in entry if k != kind]

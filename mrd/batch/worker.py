@@ -37,17 +37,18 @@ def _base_row(task: RunTask) -> dict[str, Any]:
     from mrd.analysis.metrics import family
 
     sc = task.scenario
+    name = sc.name if sc is not None else task.label
     return {
         "run_id": task.run_id,
-        "scenario": sc.name,
-        "family": family(sc.name),
+        "scenario": name,
+        "family": family(name),
         "source": task.source,
         "map": task.map_name,
-        "width": sc.width,
-        "height": sc.height,
-        "robots": len(sc.robots),
+        "width": sc.width if sc is not None else None,
+        "height": sc.height if sc is not None else None,
+        "robots": len(sc.robots) if sc is not None else None,
         "planner": task.planner,
-        **sc.settings.as_dict(),
+        **(sc.settings.as_dict() if sc is not None else {}),
         "detail": task.detail,
         "mrd_version": __version__,
         "host": socket.gethostname(),
@@ -114,6 +115,18 @@ def warm_up(plugins: tuple[str, ...]) -> int:
     return os.getpid()
 
 
+def _events(task: RunTask, sc: Any, capture: bool, plans: bool) -> Iterator[Any]:
+    """The run's events: its planner's, or the replay of its plan (``task.paths``)."""
+    from mrd.simulate import iter_planner, iter_run
+
+    if task.paths is None:
+        return iter_run(sc, task.planner, capture_fields=capture, plans=plans)
+    from mrd.replay import PathReplayer
+
+    replayer = PathReplayer(sc, task.paths, extra=dict(task.extra))
+    return iter_planner(sc, replayer, task.planner, plans=plans)
+
+
 def execute(task: RunTask) -> dict[str, Any]:
     """Run one task in a worker; never raises for a failing run (its row says what happened)."""
     t0 = time.perf_counter()
@@ -129,9 +142,10 @@ def execute(task: RunTask) -> dict[str, Any]:
             )
         from mrd.memory import check_scenario
         from mrd.recorders.base import NullRecorder, record_run
-        from mrd.simulate import iter_run
 
         sc = task.scenario
+        if sc is None:  # a plan file that cannot run (mrd.batch.plan_sources): its row says why
+            return failed_row(task, ERROR, task.failure, None, 0, time.perf_counter() - t0)
         check_scenario(sc)  # the memory estimate (mrd.memory; MRD_MAX_MEMORY): an error row, not an OOM
         capture = plans = False
         recorder: Any = NullRecorder()
@@ -141,7 +155,7 @@ def execute(task: RunTask) -> dict[str, Any]:
             capture = task.detail == "full" and sc.width * sc.height <= FIELD_CELL_LIMIT
             plans = records_plans(task.detail)
             recorder = RerunRecorder(task.rrd, detail=task.detail, recording_id=task.run_id)
-        events = iter_run(sc, task.planner, capture_fields=capture, plans=plans)
+        events = _events(task, sc, capture, plans)
         record_run(
             collector.observe(_deadline(events, task.time_limit, lambda: collector.steps_done)), recorder
         )

@@ -165,7 +165,8 @@ def batch_command(
         raise fail(f"--out {out}: exists and is not a folder")
     if dry_run:
         dropped = f", {plan.duplicates} duplicates dropped" if plan.duplicates else ""
-        typer.echo(f"{bs.name}: {len(plan.tasks)} runs ({len(bs.planners)} planners{dropped})")
+        planners = len({t.planner for t in plan.tasks})  # a plans source's replay-<solver> included
+        typer.echo(f"{bs.name}: {len(plan.tasks)} runs ({planners} planners{dropped})")
         return
     shown = _Progress(bs.name, scheduler, workers)
     try:
