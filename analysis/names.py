@@ -141,6 +141,14 @@ COLLISION_COLS: tuple[str, ...] = tuple(collision_col(k) for k in VIOLATION_KIND
 STALLS, LIVELOCKS, REVISITS = "stalls", "livelocks", "revisits"
 ESCAPES = "escapes"
 UNRESOLVED = "unresolved_deadlocks"
+ISR = "isr"
+CSR = "csr"
+SOC_LB = "soc_lb"
+MAKESPAN_LB = "makespan_lb"
+SOC_RATIO = "soc_ratio"
+MAKESPAN_RATIO = "makespan_ratio"
+COMMUNITY_COLS: tuple[str, ...] = (ISR, CSR, SOC_LB, MAKESPAN_LB, SOC_RATIO, MAKESPAN_RATIO)
+"""The MAPF community's run metrics (``mrd.analysis.community``)."""
 
 # ---- across runs ---------------------------------------------------------------------------------------
 RUNS = "runs"
@@ -259,6 +267,41 @@ METRICS: tuple[Metric, ...] = (
         "run",
         "count",
         "(robot, vertex) pairs meeting the paper's deadlock definition (mrd.analysis.deadlocks.revisits).",
+    ),
+    Metric(
+        ISR,
+        "run, across",
+        "fraction",
+        "Individual success rate: robots on their goal at the end (reached) / robots; across runs, its "
+        "mean per planner and number of robots.",
+    ),
+    Metric(
+        CSR,
+        "run, across",
+        "fraction",
+        "Complete success rate: 1 if every robot is on its goal at the end (reached_all), else 0; across "
+        "runs, its mean (the share of runs that reached all goals). Unlike success, collisions do not count.",
+    ),
+    Metric(
+        SOC_LB,
+        "run",
+        "steps",
+        "Sum over robots of the fewest steps from start to goal alone on the true map, by a breadth-first "
+        "search of our own on the run's move graph (connectivity, corner cutting; every move is one step "
+        "whatever the cost model); empty without the map or if a goal is unreachable.",
+    ),
+    Metric(MAKESPAN_LB, "run", "steps", "Max over robots of the same fewest solo steps."),
+    Metric(
+        SOC_RATIO,
+        "run",
+        "ratio",
+        "sum_of_costs / soc_lb (>= 1, 1 = optimal); empty unless reached_all, or when soc_lb is 0.",
+    ),
+    Metric(
+        MAKESPAN_RATIO,
+        "run",
+        "ratio",
+        "makespan / makespan_lb (>= 1); empty unless reached_all, or when makespan_lb is 0.",
     ),
     Metric(
         FAMILY,

@@ -266,7 +266,7 @@ def text_report(a: Analysis, per_robot_limit: int = PER_ROBOT_LIMIT, *, wide: bo
     if rt.empty:
         return "no runs"
     if wide:
-        wide_cols = [*RUN_SUMMARY_COLS[:5], n.SUCCESS, *RUN_SUMMARY_COLS[5:]]
+        wide_cols = [*RUN_SUMMARY_COLS[:5], n.SUCCESS, *RUN_SUMMARY_COLS[5:], *n.COMMUNITY_COLS]
         parts.append(_fmt(rt[[c for c in wide_cols if c in rt.columns]]))
     else:
         parts.append(compact_table(rt, with_run=len(rt) <= per_robot_limit))

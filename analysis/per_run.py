@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,7 +27,8 @@ from mrd.validate import COLLISION_KINDS, VIOLATION_KINDS
 @dataclass(frozen=True, eq=False)
 class RunInputs:
     """What run metrics are computed from: the robot table (its runs, in order, are the rows), the steps
-    and the optional event tables, plus the run codes every metric counts over."""
+    and the optional event tables, plus the run codes every metric counts over; ``columns`` holds the
+    columns of the metrics registered before (a metric may build on them)."""
 
     robot_table: pd.DataFrame
     steps: pd.DataFrame
@@ -35,6 +36,11 @@ class RunInputs:
     escapes: pd.DataFrame | None
     deadlocks: pd.DataFrame | None
     viol: pd.DataFrame | None
+    runs: pd.DataFrame | None = None
+    maps: MapTable | None = None
+    robots: pd.DataFrame | None = None
+    """The robots table (starts and goals), for the lower bounds (``mrd.analysis.community``)."""
+    columns: dict[str, Any] = field(default_factory=dict)
 
     @functools.cached_property
     def keys(self) -> list[Any]:
@@ -205,17 +211,20 @@ def run_metrics(
     escapes: pd.DataFrame | None = None,
     deadlocks: pd.DataFrame | None = None,
     viol: pd.DataFrame | None = None,
+    robots: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
-    """One row per run: success, makespan, sum_of_costs, sum_of_lengths, collisions, conflicts, deadlocks
-    (the registered ``REGISTERED_METRICS``), after the run's scenario, family, planner, seed and file.
+    """One row per run: success, makespan, sum_of_costs, sum_of_lengths, collisions, conflicts, deadlocks,
+    isr, csr and the lower bounds (the registered ``REGISTERED_METRICS``), after the run's scenario,
+    family, planner, seed and file.
 
     Collision columns need ``maps`` (or precomputed ``viol`` from ``violations``); without either they are
-    left out rather than reported as a misleading zero.
+    left out rather than reported as a misleading zero. The lower bounds need ``maps`` and ``robots``.
     """
     if viol is None and maps is not None:
         viol = violations(steps, maps, runs)
-    x = RunInputs(robot_table, steps, conflicts, escapes, deadlocks, viol)
-    cols: dict[str, Any] = {n.RUN: x.keys}
+    x = RunInputs(robot_table, steps, conflicts, escapes, deadlocks, viol, runs, maps, robots)
+    cols = x.columns
+    cols[n.RUN] = x.keys
     for metric in REGISTERED_METRICS:
         cols.update(metric(x))
     return _with_run_info(cols, x.keys, runs)
@@ -237,6 +246,10 @@ def _with_run_info(cols: dict[str, Any], keys: list[Any], runs: pd.DataFrame | N
     if n.SCENARIO in out.columns:
         out.insert(out.columns.get_loc(n.SCENARIO) + 1, n.FAMILY, out[n.SCENARIO].map(family))
     return out
+
+
+# the community's metrics (ISR, CSR, lower bounds) register after the ones above: their columns follow
+from mrd.analysis import community as _community  # noqa: E402, F401
 
 
 # ---- across runs ---------------------------------------------------------------------------------------
@@ -271,11 +284,16 @@ def conflict_counts(conflicts: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame
 
 
 def success_vs_robots(run_table: pd.DataFrame, runs: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Success rate per planner and number of robots: runs, successes, success_rate."""
+    """Success rate per planner and number of robots: runs, successes, success_rate, and the means of
+    isr and csr."""
     t = run_table if n.PLANNER in run_table.columns else _group_keys(run_table, runs)
-    g = t.groupby([n.PLANNER, n.ROBOTS])[n.SUCCESS]
+    groups = t.groupby([n.PLANNER, n.ROBOTS])
+    g = groups[n.SUCCESS]
     out = pd.DataFrame({n.RUNS: g.size(), n.SUCCESSES: g.sum().astype(np.int64)})
     out[n.SUCCESS_RATE] = out[n.SUCCESSES] / out[n.RUNS]
+    for col in (n.ISR, n.CSR):  # means over the group's runs
+        if col in t.columns:
+            out[col] = groups[col].mean()
     return out.reset_index().sort_values([n.PLANNER, n.ROBOTS]).reset_index(drop=True)
 
 

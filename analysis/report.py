@@ -144,6 +144,8 @@ def _analyze(lo: RunTables, o: Options, solo: bool, runs_only: bool = False) -> 
         escapes=lo.escapes,
         deadlocks=dead,
         viol=viol,
+        maps=lo.maps,
+        robots=lo.robots,
     )
     extra = [c for c in (n.STATUS,) if c in lo.runs.columns]
     if extra:

@@ -85,6 +85,10 @@ def run_metrics_reference(
         per = deadlocks[deadlocks[n.KIND] == kind].groupby(n.RUN).size()
         out[col] = per.reindex(keys, fill_value=0).to_numpy().astype(np.int64)
 
+    # the community's rates (mrd.analysis.community): a mean of reached, and reached_all as 0/1
+    out[n.ISR] = grouped[n.REACHED].mean().reindex(keys).to_numpy(dtype=np.float64)
+    out[n.CSR] = out[n.REACHED_ALL].astype(np.float64).to_numpy()
+
     if runs is not None:
         info = [c for c in (n.SCENARIO, n.PLANNER, n.SEED, n.FILE) if c in runs.columns]
         out = runs[[n.RUN, *info]].merge(out, on=n.RUN, how="right")

@@ -42,10 +42,17 @@ METRIC_COLUMNS: tuple[str, ...] = (
     "stalls",
     "livelocks",
     "revisits",
+    "isr",
+    "csr",
+    "soc_lb",
+    "makespan_lb",
+    "soc_ratio",
+    "makespan_ratio",
 )
 """Result columns copied from ``mrd analyze``'s run metrics."""
 
-_METRIC_KINDS = {"success": "bool", "reached_all": "bool", "sum_of_lengths": "float"}
+_METRIC_KINDS = {"success": "bool", "reached_all": "bool", "sum_of_lengths": "float", "isr": "float",
+                 "csr": "float", "soc_ratio": "float", "makespan_ratio": "float"}  # fmt: skip
 """Metric columns that are not integers."""
 
 COLUMN_KINDS: tuple[tuple[str, str], ...] = (
