@@ -222,3 +222,19 @@ def test_shlex_can_split_every_shell_example() -> None:
         if ex.kind == "shell":
             for raw in ex.body.splitlines():
                 shlex.split(raw, comments=True)
+
+
+NOTEBOOKS = sorted((ROOT / "docs" / "examples").glob("*.py"))
+"""Notebook-style examples: ``# %%`` cells, run whole as a script."""
+
+
+def test_there_is_a_notebook_example() -> None:
+    assert any("# %%" in p.read_text() for p in NOTEBOOKS), NOTEBOOKS
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=lambda p: p.name)
+def test_the_notebook_example_runs(notebook: Path, tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, str(notebook)], cwd=tmp_path, env=_env(), capture_output=True,
+                       text=True, timeout=900)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.strip(), "the notebook printed nothing"
