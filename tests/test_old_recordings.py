@@ -72,6 +72,7 @@ def test_old_files_analyse_exactly_as_the_old_release_did(
         added = ADDED_SINCE.get(want.name, {})
         if added:  # columns added since: the old columns byte for byte, the new ones at "unknown"
             got = _without(got, added, want.name)
+        got = _dropping(got, METRICS_SINCE)
         lines = difflib.unified_diff(old.splitlines(True), got.splitlines(True), "old", "new")
         diff = "".join(list(lines)[:20])
         assert got == old, f"{want.name} differs from the old release's:\n{diff}"
@@ -80,6 +81,24 @@ def test_old_files_analyse_exactly_as_the_old_release_did(
 ADDED_SINCE = {"escapes.csv": {"lower_bound": "-1", "method": ""}}
 """Columns a later release added to a table, with the value a file from before them must show (the escape
 plan's lower bound and method are not in old recordings: docs/recording-schema.md)."""
+
+
+METRICS_SINCE = frozenset(("isr", "csr", "soc_lb", "makespan_lb", "soc_ratio", "makespan_ratio"))
+"""Metrics added since (issue 23), computed from the old files' positions: tested with known answers in
+tests/test_community_metrics.py; dropped here, so every old column is still compared byte for byte."""
+
+
+def _dropping(text: str, names: frozenset[str]) -> str:
+    import csv
+    import io
+
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or not names & set(rows[0]):
+        return text
+    keep = [i for i, h in enumerate(rows[0]) if h not in names]
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerows([r[i] for i in keep] for r in rows)
+    return out.getvalue()
 
 
 def _without(text: str, added: dict[str, str], name: str) -> str:
