@@ -158,6 +158,17 @@ def test_the_planner_help_lists_the_registry_and_plugins(command: str) -> None:
     assert [n.strip() for n in listed.split(",")] == sorted({*PLANNERS, *PLUGIN_PLANNERS})
 
 
+def test_scenarios_planners_lists_the_builtin_and_plugin_planners() -> None:
+    from mrd.simulate import PLANNERS
+
+    out = _mrd("scenarios", "--planners", MRD_PLANNER_PLUGINS="tests.batch_plugins")
+    assert out.returncode == 0, out.stderr
+    names = out.stdout.split()  # one per line, sorted: mrd's own (docs/batch.md) and every plugin planner
+    assert names == sorted(names) and len(names) == len(set(names))
+    assert {"mrdstar", "mrdstar-paper", "mrdstar-no-escape", "naive", *PLUGIN_PLANNERS} <= set(names)
+    assert set(PLANNERS) <= set(names)
+
+
 def test_the_command_line_checks_a_setting_by_the_same_rule() -> None:
     out = _mrd("run", "paper/demo", "--cost", "manhattan")
     assert out.returncode == 2 and out.stderr.count("\n") == 1

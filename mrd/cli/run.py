@@ -196,8 +196,18 @@ def run_command(
 def scenarios_command(
     pattern: Annotated[str, typer.Argument(help="A suite name or glob, e.g. paper or 'paper/cst3-*'.")] = "*",
     long: Annotated[bool, typer.Option("--long", "-l", help="Also print each description.")] = False,
+    planners: Annotated[
+        bool,
+        typer.Option("--planners", help="List the planners instead, plugins included (docs/batch.md)."),
+    ] = False,
 ) -> None:
-    """List the built-in scenarios."""
+    """List the built-in scenarios (or, with --planners, every planner a run can use)."""
+    if planners:
+        from mrd.cli.common import planner_names
+
+        for name in planner_names():
+            typer.echo(name)
+        return
     names = list_scenarios(pattern)
     if not names:
         raise MrdError(f"no built-in scenario matches {quote(pattern)}")
