@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -33,7 +33,7 @@ REFINE_ROUNDS = 4
 """Rounds of cut_cycles -> shortcut_revisits -> retime while the plan gets shorter."""
 
 
-def lower_bound(dist: Sequence[Sequence[int]], starts: Config) -> int:
+def lower_bound(dist: Sequence[Mapping[int, int] | Sequence[int]], starts: Config) -> int:
     """The longest solo distance of the group (each robot's breadth-first distance under the same move
     rules, the group's outsiders standing still): no joint plan is shorter."""
     return max((dist[i][s] for i, s in enumerate(starts)), default=0)

@@ -22,15 +22,17 @@ see ``_node``), then index.
 
 from __future__ import annotations
 
+import functools
+import itertools
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from mrd import joint_bfs
+from mrd import joint_bfs, joint_moves
 from mrd.moves import MoveModel
 
 Config = tuple[int, ...]
@@ -53,15 +55,20 @@ class JointPlanFailed(Exception):
         self.iterations = iterations
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointGraph:
-    """The cells a group may use and their legal neighbours (static obstacles and outsiders removed)."""
+    """The cells a group may use and their legal neighbours (static obstacles and outsiders removed), as
+    CSR arrays: cell ``s``'s neighbours are ``idx[ptr[s]:ptr[s + 1]]``, in direction order.
+
+    ``build`` makes it with numpy from the move model's table (``mrd.joint_moves``); one graph is kept per
+    map state (walls and outsiders), with its lazy distance tables (``table``), for the next escape that
+    meets the same state."""
 
     width: int
     height: int
-    neighbours: tuple[tuple[int, ...], ...]
-    """Per cell id: neighbour ids in direction order (empty for a blocked cell)."""
-    open_cells: tuple[bool, ...]
+    ptr: npt.NDArray[np.int64]
+    idx: npt.NDArray[np.int64]
+    open_mask: npt.NDArray[np.bool_]
     """Per cell id: may the group stand there."""
 
     @classmethod
@@ -69,36 +76,76 @@ class JointGraph:
         cls, walls: npt.NDArray[np.bool_], occupied: npt.NDArray[np.bool_], model: MoveModel
     ) -> JointGraph:
         """``walls``: static obstacles ``[y, x]`` (they also forbid cutting corners); ``occupied``: cells
-        the group may not enter at all (robots outside the group), which do not count as corners."""
+        the group may not enter at all (robots outside the group), which do not count as corners. The same
+        state (walls, occupied, model) gives the same graph object (``joint_moves.GRAPHS``)."""
         h, w = walls.shape
-        closed = walls | occupied
-        return cls(w, h, model.neighbours(closed, walls), tuple((~closed).ravel().tolist()))
+        key = joint_moves.state_key(walls, occupied, model)
+        graph = joint_moves.GRAPHS.get(key)
+        if isinstance(graph, JointGraph):
+            return graph
+        ptr, idx, open_mask = joint_moves.wall_moves(walls, model).restrict(occupied)
+        graph = cls(w, h, ptr, idx, open_mask)
+        joint_moves.GRAPHS.put(key, graph)
+        return graph
+
+    @functools.cached_property
+    def neighbours(self) -> Mapping[int, tuple[int, ...]]:
+        """Per cell id: neighbour ids in direction order (empty for a blocked cell), made when asked."""
+        return joint_moves.Neighbours(self.ptr, self.idx)
+
+    @functools.cached_property
+    def open_cells(self) -> tuple[bool, ...]:
+        """Per cell id: may the group stand there."""
+        return tuple(self.open_mask.tolist())
+
+    @functools.cached_property
+    def cell_xy(self) -> tuple[list[int], list[int]]:
+        """Per cell id: its x and its y."""
+        ys, xs = np.divmod(np.arange(self.width * self.height, dtype=np.int64), self.width)
+        return xs.tolist(), ys.tolist()
+
+    @functools.cached_property
+    def _tables(self) -> dict[int, joint_bfs.DistTable]:
+        return {}
+
+    def nbytes(self) -> int:
+        """Bytes of its arrays and distance tables (what the graph cache weighs)."""
+        cells = self.width * self.height
+        return int(self.ptr.nbytes + self.idx.nbytes + cells + len(self._tables) * cells * 8)
+
+    def table(self, goal: int) -> joint_bfs.DistTable:
+        """Moves to ``goal`` (``UNREACHABLE`` where there is no way): lazy (``mrd.joint_bfs.DistTable``),
+        one per goal, kept with the graph, so every search on this map state shares what was computed."""
+        t = self._tables.get(goal)
+        if t is None:
+            t = joint_bfs.DistTable(goal, self.ptr, self.idx, UNREACHABLE, bool(self.open_mask[goal]))
+            self._tables[goal] = t
+        return t
 
     def distances(self, goal: int) -> list[int]:
-        """Moves to ``goal`` from every cell (breadth-first; ``UNREACHABLE`` where there is no way).
+        """Moves to ``goal`` from every cell (breadth-first; ``UNREACHABLE`` where there is no way): the
+        eager table, the reference of ``table``.
 
         Moves are symmetric, so a search from the goal gives the distance to it (``mrd.joint_bfs``:
         compiled when the kernel is available, ``distances_reference`` otherwise)."""
-        if not self.open_cells[goal]:
+        if not self.open_mask[goal]:
             return [UNREACHABLE] * (self.width * self.height)
-        return joint_bfs.distances(goal, self.neighbours, UNREACHABLE, self._csr)
+        return joint_bfs.distances(goal, self.neighbours_list(), UNREACHABLE, self._csr)
 
     def _csr(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-        cached = self.__dict__.get("_csr_cache")
-        if cached is None:
-            lengths = [len(nb) for nb in self.neighbours]
-            ptr = np.zeros(len(lengths) + 1, dtype=np.int64)
-            np.cumsum(lengths, out=ptr[1:])
-            idx = np.fromiter((t for nb in self.neighbours for t in nb), dtype=np.int64, count=int(ptr[-1]))
-            cached = (ptr, idx)
-            object.__setattr__(self, "_csr_cache", cached)  # a cache on a frozen dataclass
-        return cached
+        return self.ptr, self.idx
+
+    def neighbours_list(self) -> tuple[tuple[int, ...], ...]:
+        """Every cell's neighbours, as tuples (``neighbours`` in full)."""
+        flat = self.idx.tolist()
+        ends = self.ptr.tolist()
+        return tuple(tuple(flat[a:b]) for a, b in itertools.pairwise(ends))
 
     def distances_reference(self, goal: int) -> list[int]:
         """``distances`` in plain Python (the oracle of the compiled one)."""
-        if not self.open_cells[goal]:
+        if not self.open_mask[goal]:
             return [UNREACHABLE] * (self.width * self.height)
-        return joint_bfs.distances_reference(goal, self.neighbours, UNREACHABLE)
+        return joint_bfs.distances_reference(goal, self.neighbours_list(), UNREACHABLE)
 
 
 @dataclass
@@ -143,14 +190,13 @@ class JointPlanner:
         self.starts: Config = tuple(starts)
         self.goals: Config = tuple(goals)
         self.n = len(starts)
-        self.dist = [graph.distances(g) for g in self.goals]
+        self.dist = [graph.table(g) for g in self.goals]
+        """Per robot: its lazy distance table (``JointGraph.table``), shared with other searches."""
         self.nil = -1
         size = graph.width * graph.height
         self._now = [self.nil] * size  # robot at a cell in the configuration being expanded
         self._next = [self.nil] * size  # robot that reserved a cell for the next configuration
-        w = graph.width
-        self._x = [s % w for s in range(size)]
-        self._y = [s // w for s in range(size)]
+        self._x, self._y = graph.cell_xy
         self._cands: dict[tuple[int, int], list[int]] = {}
         self.iterations = 0
         """Iterations used by the last ``plan``."""
@@ -170,7 +216,7 @@ class JointPlanner:
         """PIBT's dynamic priorities (as in LaCAM2): +1 for every step a robot is away from its goal,
         back to its fraction at the goal; the start's fractions order robots by distance to goal."""
         if parent is None:
-            size = len(self.graph.neighbours) + 1
+            size = self.graph.width * self.graph.height + 1
             prio = tuple(self.dist[i][q[i]] / size for i in range(self.n))
         else:
             prio = tuple(
