@@ -66,6 +66,9 @@ NEAR = 3
 cells equal or adjacent (CST1, CST4, CST5, crowding: at most 1 + 1 + 1 apart), one robot's next cell on
 the other's cell (CST2, CST3), adjacent cells, or moves in one 2x2 square (crossing). A skipped pair adds
 no AUV, so its ``ScanGraph`` is a no-op and results are exactly those of checking every pair."""
+BLOCK = 2 * NEAR + 1
+"""Side of the squares robots are bucketed by for ``_near`` (ranks are distinct, so the order of the
+buckets does not matter: the robots found are sorted by rank)."""
 
 
 @dataclass(frozen=True)
@@ -127,7 +130,8 @@ class _Round:
     step: int
     rank: dict[int, int]
     """Priority: the escape group first, then Fig. 40's order."""
-    by_cell: dict[Cell, list[RobotAgent]]
+    by_block: dict[Cell, list[RobotAgent]]
+    """The robots by ``BLOCK`` x ``BLOCK`` square of the map (for ``_near``)."""
     conflicts: list[ConflictEvent]
 
 
@@ -174,10 +178,10 @@ class MRDStarLite(GridPlanner):
         reports: dict[int, StepReport] = {i: (found, 0.0, 0) for i, found in escape.discovered.items()}
         fixed = [r for r in robots if r.forced is not None]
         planning = [r for r in robots if r.forced is None]
-        by_cell: dict[Cell, list[RobotAgent]] = {}
+        by_block: dict[Cell, list[RobotAgent]] = {}
         for r in robots:
-            by_cell.setdefault(r.pos, []).append(r)
-        rnd = _Round(step, {r.index: k for k, r in enumerate(fixed + planning)}, by_cell, [])
+            by_block.setdefault((r.pos[0] // BLOCK, r.pos[1] // BLOCK), []).append(r)
+        rnd = _Round(step, {r.index: k for k, r in enumerate(fixed + planning)}, by_block, [])
         for me in planning:
             if me.status == ACTIVE:  # line 62: s_start(i) != s_goal(i) (and not stopped)
                 reports[me.index] = self.update_path(me, rnd)  # line 63
@@ -197,7 +201,7 @@ class MRDStarLite(GridPlanner):
             me.status = STOPPED  # no path because of obstacles: it stops for good (section 3.3)
             return (discovered, self.clock() - t0, me.dstar.expansions - e0)
         self._note_progress(me, discovered)  # extension 4: the stall detector
-        near = self._near(me, rnd.by_cell, rnd.rank)
+        near = self._near(me, rnd.by_block, rnd.rank)
         mine = rnd.rank[me.index]
         higher = [o for o in near if rnd.rank[o.index] < mine]  # lines 32-33: j = 1 : i-1
         changed = self._against_higher(me, higher, rnd.step, rnd.conflicts, first_pass=True)  # lines 34-46
@@ -329,16 +333,17 @@ class MRDStarLite(GridPlanner):
 
     @staticmethod
     def _near(
-        me: RobotAgent, by_cell: dict[Cell, list[RobotAgent]], rank: dict[int, int]
+        me: RobotAgent, by_block: dict[Cell, list[RobotAgent]], rank: dict[int, int]
     ) -> list[RobotAgent]:
-        """The other robots within ``NEAR`` of ``me``, in priority order (a 7x7 window, whatever N is)."""
+        """The other robots within ``NEAR`` of ``me``, in priority order (a 7x7 window, whatever N is: the
+        window meets at most 2 x 2 blocks of ``by_block``)."""
         x, y = me.pos
         out = [
             o
-            for yy in range(y - NEAR, y + NEAR + 1)
-            for xx in range(x - NEAR, x + NEAR + 1)
-            for o in by_cell.get((xx, yy), ())
-            if o is not me
+            for by in range((y - NEAR) // BLOCK, (y + NEAR) // BLOCK + 1)
+            for bx in range((x - NEAR) // BLOCK, (x + NEAR) // BLOCK + 1)
+            for o in by_block.get((bx, by), ())
+            if o is not me and abs(o.pos[0] - x) <= NEAR and abs(o.pos[1] - y) <= NEAR
         ]
         out.sort(key=lambda o: rank[o.index])
         return out

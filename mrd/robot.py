@@ -45,10 +45,19 @@ class RobotAgent:
         """Set by ``MRDStarLite`` from its escape layer's decision (or its guard's hold): the next cell is
         decided for this robot (its own D* Lite plan and AUVs are not used this step)."""
         self._w, self._h = scenario.width, scenario.height
+        self._unknown = int(np.count_nonzero(self.belief == UNKNOWN))
+        """Cells of the belief still unknown: none (a fully known map) makes sensing free."""
+        self._sensed_at: tuple[Cell, int] | None = None
+        """Where and with what radius the robot last sensed: its window holds no unknown cell since."""
 
     # ---- sensing -------------------------------------------------------------------------------
     def sense(self, truth: npt.NDArray[np.uint8], radius: int) -> tuple[Cell, ...]:
-        """Look at the (2r+1)^2 window: unknown cells become known; returns new obstacles, row-major."""
+        """Look at the (2r+1)^2 window: unknown cells become known; returns new obstacles, row-major.
+
+        Nothing to see (no unknown cell left, or the window sensed last) returns at once."""
+        if self._unknown == 0 or self._sensed_at == (self.pos, radius):
+            return ()
+        self._sensed_at = (self.pos, radius)
         x, y = self.pos
         y0, y1 = max(0, y - radius), min(self._h, y + radius + 1)
         x0, x1 = max(0, x - radius), min(self._w, x + radius + 1)
@@ -56,6 +65,7 @@ class RobotAgent:
         unknown = window == UNKNOWN
         if not unknown.any():
             return ()
+        self._unknown -= int(np.count_nonzero(unknown))
         hidden = truth[y0:y1, x0:x1] == TRUTH_HIDDEN
         found = unknown & hidden
         window[unknown & ~hidden] = FREE
