@@ -26,6 +26,9 @@ class GridPlanner(ABC):
     capture_plans = True
     """Build ``RobotStep.planned_path`` (up to ``PATH_CAP`` argmin steps per robot and step): only a
     recorder at standard or full detail reads it, so ``iter_run(plans=False)`` turns it off."""
+    capture_keys = True
+    """Build ``RobotStep.keys`` (the D* Lite keys of the robots that ran UpdatePath): recorders read them,
+    ``mrd run``'s summary does not, so ``iter_run(keys=False)`` leaves them None."""
 
     def __init__(self, scenario: Scenario, capture_fields: bool = False) -> None:
         self.clock: Callable[[], float] = no_clock
@@ -83,7 +86,7 @@ class GridPlanner(ABC):
                     auvs=tuple(r.temp.values()),
                     planned_path=path,
                     discovered=discovered,
-                    keys=r.keys(expansions) if r.index in reports else None,
+                    keys=r.keys(expansions) if self.capture_keys and r.index in reports else None,
                     replan_us=seconds * 1e6,
                     g_field=r.dstar.g_field() if self.capture_fields else None,
                     rhs_field=r.dstar.rhs_field() if self.capture_fields else None,

@@ -17,6 +17,7 @@ from mrd.grid import Cell
 from mrd.mrdstar import VARIANTS, variant_factory
 from mrd.naive import NaivePlanner
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED, Planner, PlannerFactory
+from mrd.planner_base import GridPlanner
 from mrd.scenario import Scenario
 from mrd.settings import unknown_planner
 
@@ -58,13 +59,15 @@ def iter_run(
     *,
     capture_fields: bool = False,
     plans: bool = True,
+    keys: bool = True,
     clock: Callable[[], float] = time.perf_counter,
 ) -> Iterator[Event]:
     """The run as events. ``plans=False`` leaves ``RobotStep.planned_path`` empty for planning robots
     (nothing but a recorder at standard or full detail reads it, and it costs up to 64 argmins per robot
-    and step); trajectories, conflicts and everything else are the same."""
+    and step); ``keys=False`` leaves ``RobotStep.keys`` None (recorders read them; ``mrd run``'s summary
+    does not); trajectories, conflicts and everything else are the same."""
     p = make_planner(planner, scenario, capture_fields)
-    yield from iter_planner(scenario, p, planner, plans=plans, clock=clock)
+    yield from iter_planner(scenario, p, planner, plans=plans, keys=keys, clock=clock)
 
 
 def iter_planner(
@@ -73,11 +76,14 @@ def iter_planner(
     planner: str,
     *,
     plans: bool = True,
+    keys: bool = True,
     clock: Callable[[], float] = time.perf_counter,
 ) -> Iterator[Event]:
     """The run of a planner already built (``iter_run`` builds it by name; ``mrd replay`` builds a
     ``mrd.replay.PathReplayer``), recorded under the name ``planner``."""
     p.capture_plans = plans
+    if isinstance(p, GridPlanner):
+        p.capture_keys = keys
     p.clock = clock  # the only wall-clock reads of a run: its replan times (clock=lambda: 0.0 fixes them)
     yield RunStart(
         scenario=scenario.name,
@@ -125,10 +131,16 @@ class RunResult:
 
 
 def run(
-    scenario: Scenario, planner: str = "mrdstar", *, capture_fields: bool = False, plans: bool = True
+    scenario: Scenario,
+    planner: str = "mrdstar",
+    *,
+    capture_fields: bool = False,
+    plans: bool = True,
+    keys: bool = True,
 ) -> RunResult:
-    """Run to the end and keep every event (for tests, the CLI and analysis of small runs)."""
-    events = iter_run(scenario, planner, capture_fields=capture_fields, plans=plans)
+    """Run to the end and keep every event (for tests, the CLI and analysis of small runs); ``plans`` and
+    ``keys`` as ``iter_run``."""
+    events = iter_run(scenario, planner, capture_fields=capture_fields, plans=plans, keys=keys)
     start = next(events)
     assert isinstance(start, RunStart)
     steps: list[StepRecord] = []

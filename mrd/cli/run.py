@@ -50,9 +50,9 @@ def run_within(sc: Scenario, planner: str, limit: float | None) -> RunResult:
     included, checked before each step: a run is stopped between steps, never inside one, so a limit of 0
     stops it before step 0 and a step that hangs is not interrupted."""
     if limit is None:
-        return run(sc, planner, plans=False)  # paths are not printed
+        return run(sc, planner, plans=False, keys=False)  # paths and D* Lite keys are not printed
     end = time.monotonic() + limit
-    events = iter_run(sc, planner, plans=False)
+    events = iter_run(sc, planner, plans=False, keys=False)
     start = next(events)
     assert isinstance(start, RunStart)
     steps: list[StepRecord] = []
