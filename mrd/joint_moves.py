@@ -16,7 +16,7 @@ function of their key, so a run's results never depend on what an earlier run le
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Callable, Hashable, Iterator, Mapping
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -140,23 +140,16 @@ def _build_wall_moves(walls: B, model: MoveModel) -> WallMoves:
     return WallMoves(targets, legal, ~walls.ravel())
 
 
-class Neighbours(Mapping[int, tuple[int, ...]]):
-    """Per cell id, its neighbour ids (a tuple, made the first time it is asked for) from CSR arrays."""
+class Neighbours(dict[int, tuple[int, ...]]):
+    """Per cell id, its neighbour ids (a tuple, made the first time it is asked for) from CSR arrays: a
+    ``dict`` of the cells asked for so far, so a repeated look-up costs what a dict's does."""
 
     def __init__(self, ptr: I64, idx: I64) -> None:
+        super().__init__()
         self._ptr, self._idx = ptr, idx
-        self._made: dict[int, tuple[int, ...]] = {}
 
-    def __getitem__(self, s: int) -> tuple[int, ...]:
-        made = self._made.get(s)
-        if made is None:
-            if not 0 <= s < self._ptr.shape[0] - 1:
-                raise KeyError(s)
-            made = self._made[s] = tuple(self._idx[self._ptr[s] : self._ptr[s + 1]].tolist())
+    def __missing__(self, s: int) -> tuple[int, ...]:
+        if not 0 <= s < self._ptr.shape[0] - 1:
+            raise KeyError(s)
+        made = self[s] = tuple(self._idx[self._ptr[s] : self._ptr[s + 1]].tolist())
         return made
-
-    def __len__(self) -> int:
-        return int(self._ptr.shape[0] - 1)
-
-    def __iter__(self) -> Iterator[int]:
-        return iter(range(len(self)))
