@@ -28,10 +28,13 @@ insertion order.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from itertools import combinations
 
 from mrd.lacam import UNREACHABLE, Config, JointGraph
+
+Table = Mapping[int, int] | Sequence[int]
+"""A robot's distance table: a list, or the lazy ``mrd.joint_bfs.DistTable`` (looked up, never iterated)."""
 
 PAIR_WORK = 20_000
 """Pair states all of one bound's A* searches may expand together (about 0.1 s of CPU at most)."""
@@ -40,7 +43,7 @@ MAX_PAIRS = 64
 
 
 def pair_bound(
-    graph: JointGraph, starts: Config, goals: Config, dist: Sequence[Sequence[int]], max_work: int = PAIR_WORK
+    graph: JointGraph, starts: Config, goals: Config, dist: Sequence[Table], max_work: int = PAIR_WORK
 ) -> int:
     """The largest of the solo bound and, for each pair whose greedy walk along shortest paths
     collides, a lower bound on its optimal two-robot makespan (see the module docstring)."""
@@ -72,7 +75,7 @@ def pair_bound(
     return bound
 
 
-def _descent(graph: JointGraph, di: Sequence[int], start: int) -> list[int]:
+def _descent(graph: JointGraph, di: Table, start: int) -> list[int]:
     """A shortest path from ``start`` down the distance table (first neighbour in direction order)."""
     path = [start]
     s = start
@@ -113,7 +116,7 @@ def _pair_astar(
     graph: JointGraph,
     starts: tuple[int, int],
     goals: tuple[int, int],
-    dist: tuple[Sequence[int], Sequence[int]],
+    dist: tuple[Table, Table],
     max_work: int,
 ) -> tuple[int, int]:
     """(lower bound on the pair's optimal makespan, states expanded): exact when the goal is popped."""
