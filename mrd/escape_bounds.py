@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Mapping, Sequence
-from itertools import combinations
 
 from mrd.lacam import UNREACHABLE, Config, JointGraph
 
@@ -53,13 +52,15 @@ def pair_bound(
     if n < 2 or bound >= UNREACHABLE:
         return bound
     paths = [_descent(graph, dist[i], starts[i]) for i in range(n)]
-    users: dict[int, list[int]] = {}
+    near: dict[int, set[int]] = {}  # cell -> robots whose path passes on or next to it
     for i, p in enumerate(paths):
-        for c in set(p):
-            users.setdefault(c, []).append(i)
-    candidates: set[tuple[int, int]] = set()
-    for robots in users.values():
-        candidates.update(combinations(robots, 2))
+        for c in p:
+            for d in (c, *graph.neighbours[c]):
+                near.setdefault(d, set()).add(i)
+    candidates: set[tuple[int, int]] = set()  # a conflict needs the two paths within one move of each other:
+    for j, p in enumerate(paths):  # a shared cell (vertex), or adjacent cells (swap, crossing diagonals)
+        for c in p:
+            candidates.update((min(i, j), max(i, j)) for i in near.get(c, ()) if i != j)
     work = 0
     tried = 0
     for i, j in sorted(candidates):

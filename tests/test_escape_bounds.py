@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from mrd.escape_bounds import pair_bound
@@ -66,6 +66,10 @@ def instances(draw: st.DrawFn) -> tuple[np.ndarray, tuple[Cell, ...], tuple[Cell
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(instances(), st.sampled_from([1, 10, 20_000]))
+@example(  # two diagonals crossing in a 2x2 room: the paths share no cell, yet the pair must take 2 steps
+    (np.zeros((2, 2), dtype=bool), ((1, 0), (0, 0)), ((0, 1), (1, 1)), MoveModel(corner_cutting=False)),
+    20_000,
+)
 def test_the_pair_bound_is_a_lower_bound_and_exact_for_two_robots(
     inst: tuple[np.ndarray, tuple[Cell, ...], tuple[Cell, ...], MoveModel], work: int
 ) -> None:
