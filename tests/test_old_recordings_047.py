@@ -19,6 +19,8 @@ from mrd.analysis.load import load_run
 
 from mrd import schema
 from mrd.cli import main
+from tests.test_old_recordings import METRICS_SINCE
+from tests.test_old_recordings import _dropping as dropping
 
 HERE = Path(__file__).parent / "old_recordings" / "rerun047"
 FIXTURES = sorted(HERE.glob("*.rrd.xz"))
@@ -55,6 +57,7 @@ def test_schema_2_files_of_rerun_047_analyse_as_the_old_release_did(
     assert sorted(p.name for p in (tmp_path / "out").glob("*.csv")) == [p.name for p in EXPECTED]
     for want in EXPECTED:
         got, old = (tmp_path / "out" / want.name).read_text(), want.read_text()
+        got = dropping(got, METRICS_SINCE)  # computed from positions, with known-answer tests of their own
         lines = difflib.unified_diff(old.splitlines(True), got.splitlines(True), "old", "new")
         diff = "".join(list(lines)[:20])
         assert got == old, f"{want.name} differs from the old release's:\n{diff}"
