@@ -50,3 +50,30 @@ if sys.platform == "linux":
         _popen_init(self, *args, **kwargs)
 
     subprocess.Popen.__init__ = _popen_init_dying_with_the_tests  # type: ignore[method-assign]
+
+
+# ---- how pytest-xdist shares the tests out (README: `-n auto`; `--dist loadgroup` in pyproject.toml) ----
+SHARED_FIXTURE_SCOPES = ('scope="module"', 'scope="session"')
+
+
+def _builds_shared_fixtures(path: Any) -> bool:
+    """Does this test file define a module- or session-scoped fixture (one worker should build it once)?"""
+    try:
+        text = path.read_text()
+    except OSError:
+        return False
+    return any(s in text for s in SHARED_FIXTURE_SCOPES)
+
+
+def pytest_collection_modifyitems(config: Any, items: list[Any]) -> None:
+    """A file that builds shared fixtures runs whole on one worker (an ``xdist_group``); every other test
+    is handed out one by one, which keeps both workers busy to the end."""
+    import pytest
+
+    shared: dict[Any, bool] = {}
+    for item in items:
+        path = item.path
+        if path not in shared:
+            shared[path] = _builds_shared_fixtures(path)
+        if shared[path]:
+            item.add_marker(pytest.mark.xdist_group(path.stem))

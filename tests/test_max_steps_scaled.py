@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +13,7 @@ from mrd.events import EscapeAction, EscapeEvent, StepRecord
 from mrd.movingai import parse_scen, scaled_max_steps
 from mrd.run_outcome import escape_state
 from mrd.scenario_files import movingai_scenario
+from tests import cli_server
 
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"
 WAREHOUSE = "warehouse-10-20-10-2-1"
@@ -82,12 +82,7 @@ def test_escape_state_by_hand() -> None:
 
 
 def mrd(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-c", "from mrd.cli import main; main()", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return cli_server.run(list(args), timeout=600)
 
 
 def test_a_run_that_hits_max_steps_in_an_escape_says_so() -> None:
