@@ -1,8 +1,10 @@
 """The decoder: many read files (``mrd.analysis.read``) decoded together, one Arrow/numpy pass per kind of
 column instead of one per robot and file. An entity split over several chunks, or with rows out of step
 order, is gathered and sorted by (step, row id) first. A file that is not a well-formed recording raises
-``_Anomaly`` naming it and, where the check that failed knows, why; ``decode_files`` then refuses it with
-that reason (a ``RecordingError``) and decodes the others together again. The plain per-file decoder it
+``_Anomaly`` naming it and, where the check that failed knows, why (a file with several faults: the first
+by check, each check over every robot in order: the moves' row counts, their steps, their values);
+``decode_files`` then refuses it with that reason (a ``RecordingError``) and decodes the others together
+again. The plain per-file decoder it
 replaced is the test oracle (tests/decode_reference.py): both agree on every file."""
 
 from __future__ import annotations

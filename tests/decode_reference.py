@@ -83,17 +83,24 @@ def _decode(
         )
     cells = _cells(p, _points(values), h, n_steps).reshape(n_steps + 1, n_robots, 2)
 
-    # moves: actions, cross-checked against positions
+    # moves: actions, cross-checked against positions. A file with several faults is refused for the first
+    # by check (every robot's row count, then every robot's steps, then every robot's values), as
+    # analysis/decode_bulk.py checks them
     actions = np.full((n_steps + 1, n_robots), None, dtype=object)
+    moves: dict[int, _Entity] = {}
     for i, name in enumerate(paths):
         ent = temporal.get(schema.robot_entity(name, "move"))
         if ent is None:
             if n_steps == 0:
                 continue
             raise RecordingError(p, f"no moves for robot {ids[i]} (/robots/{name}/move)")
-        mv = _Entity(ent)
+        moves[i] = _Entity(ent)
+        if len(moves[i].steps) != n_steps:
+            raise RecordingError(p, f"moves of robot {ids[i]} do not cover steps 0..{n_steps - 1}")
+    for i, mv in moves.items():
         if not np.array_equal(mv.steps, np.arange(n_steps)):
             raise RecordingError(p, f"moves of robot {ids[i]} do not cover steps 0..{n_steps - 1}")
+    for i, mv in moves.items():
         fx, fy, tx, ty = (mv.scalars(c).astype(np.int64) for c in ("from_x", "from_y", "to_x", "to_y"))
         if not (
             np.array_equal(fx, cells[:-1, i, 0])
