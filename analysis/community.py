@@ -16,13 +16,13 @@ them their columns are left out. A robot whose goal it cannot reach leaves its r
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
 from mrd.analysis import names as n
+from mrd.analysis.field_cache import FieldCache
 from mrd.analysis.metrics import field_settings, settings_map
 from mrd.analysis.per_run import RunInputs, _maybe, run_metric
 
@@ -32,8 +32,7 @@ from mrd.settings import Connectivity
 STEP_FIELD_CACHE_BYTES = 64 << 20
 """Step-distance fields kept across runs (least recently used out), like the distance-field cache."""
 _StepKey = tuple[bytes, int, int, tuple[int, int], bool, int]
-_step_fields: OrderedDict[_StepKey, npt.NDArray[np.int64]] = OrderedDict()
-_step_bytes = 0
+_step_fields: FieldCache[_StepKey, npt.NDArray[np.int64]] = FieldCache(STEP_FIELD_CACHE_BYTES)
 
 
 def step_field(
@@ -42,23 +41,10 @@ def step_field(
     """Fewest moves from every cell to ``goal`` (``[y, x]``; -1 where it cannot be reached), by a
     level-by-level breadth-first search from the goal (moves are symmetric: a move and its reverse need
     the same cells free)."""
-    global _step_bytes
     mask = np.ascontiguousarray(blocked, dtype=bool)
     h, w = mask.shape
     key = (mask.tobytes(), h, w, (int(goal[0]), int(goal[1])), bool(corner_cutting), connectivity)
-    hit = _step_fields.get(key)
-    if hit is not None:
-        _step_fields.move_to_end(key)
-        return hit
-    field = _bfs(mask, key[3], bool(corner_cutting), connectivity)
-    size = field.nbytes + len(key[0])
-    if size <= STEP_FIELD_CACHE_BYTES:
-        while _step_fields and _step_bytes + size > STEP_FIELD_CACHE_BYTES:
-            (old_mask, *_), old = _step_fields.popitem(last=False)
-            _step_bytes -= old.nbytes + len(old_mask)
-        _step_fields[key] = field
-        _step_bytes += size
-    return field
+    return _step_fields.get(key, len(key[0]), lambda: _bfs(mask, key[3], bool(corner_cutting), connectivity))
 
 
 def _bfs(

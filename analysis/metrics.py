@@ -21,7 +21,6 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from typing import Any, cast
 
@@ -30,6 +29,7 @@ import numpy.typing as npt
 import pandas as pd
 from mrd.analysis import names as n
 from mrd.analysis import views
+from mrd.analysis.field_cache import FieldCache
 
 from mrd.events import CONFLICT_KINDS
 from mrd.grid import Cell
@@ -98,8 +98,7 @@ FIELD_CACHE_BYTES = 256 << 20
 """Distance fields kept across runs (least recently used first out): bounded in bytes, not entries, since
 one field of an 8192x8192 map alone is 512 MiB; a field larger than the bound is computed and not kept."""
 _FieldKey = tuple[bytes, int, int, tuple[int, int], bool, int]
-_fields: OrderedDict[_FieldKey, npt.NDArray[np.float64]] = OrderedDict()
-_field_bytes = 0
+_fields: FieldCache[_FieldKey, npt.NDArray[np.float64]] = FieldCache(FIELD_CACHE_BYTES)
 
 
 def _distance_field_cached(
@@ -107,21 +106,8 @@ def _distance_field_cached(
     connectivity: int,
 ) -> npt.NDArray[np.float64]:  # fmt: skip
     """:func:`_distance_field` through the byte-bounded cache (the key holds the map's mask bytes too)."""
-    global _field_bytes
     key = (blocked_bytes, height, width, goal, corner_cutting, connectivity)
-    hit = _fields.get(key)
-    if hit is not None:
-        _fields.move_to_end(key)
-        return hit
-    field = _distance_field(*key)
-    size = field.nbytes + len(blocked_bytes)
-    if size <= FIELD_CACHE_BYTES:
-        while _fields and _field_bytes + size > FIELD_CACHE_BYTES:
-            (old_mask, *_), old = _fields.popitem(last=False)
-            _field_bytes -= old.nbytes + len(old_mask)
-        _fields[key] = field
-        _field_bytes += size
-    return field
+    return _fields.get(key, len(blocked_bytes), lambda: _distance_field(*key))
 
 
 def _distance_field(

@@ -38,21 +38,18 @@ def test_mrd_path_refuses_a_search_over_the_limit(tmp_path: Path, capsys: pytest
 def test_the_distance_field_cache_stays_within_its_bytes(monkeypatch: pytest.MonkeyPatch) -> None:
     import numpy as np
     from mrd.analysis import metrics
+    from mrd.analysis.field_cache import FieldCache
 
     truth = np.zeros((20, 30), dtype=np.uint8)
     truth[5:15, 10] = 1
     one = 20 * 30 * 8 + 20 * 30  # a float64 field and its mask bytes: 5,400 bytes
-    monkeypatch.setattr(metrics, "FIELD_CACHE_BYTES", 3 * one)
-    monkeypatch.setattr(metrics, "_fields", type(metrics._fields)())
-    monkeypatch.setattr(metrics, "_field_bytes", 0)
+    monkeypatch.setattr(metrics, "_fields", FieldCache(3 * one))
     goals = [(x, 0) for x in range(8)]
     first = [metrics.distance_field(truth, g).copy() for g in goals]
-    assert len(metrics._fields) == 3 and metrics._field_bytes == 3 * one  # the three most recent
+    assert len(metrics._fields) == 3 and metrics._fields.bytes == 3 * one  # the three most recent
     again = [metrics.distance_field(truth, g) for g in goals]  # evicted ones are computed anew, alike
     assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
-    assert metrics._field_bytes <= 3 * one
-    monkeypatch.setattr(metrics, "FIELD_CACHE_BYTES", one - 1)  # a field larger than the bound: not kept
-    monkeypatch.setattr(metrics, "_fields", type(metrics._fields)())
-    monkeypatch.setattr(metrics, "_field_bytes", 0)
+    assert metrics._fields.bytes <= 3 * one
+    monkeypatch.setattr(metrics, "_fields", FieldCache(one - 1))  # a field larger than the bound: not kept
     metrics.distance_field(truth, (0, 0))
     assert len(metrics._fields) == 0
