@@ -15,6 +15,7 @@ from mrd.escape_plans import lower_bound
 from mrd.grid import Cell
 from mrd.lacam import JointGraph, JointPlanner
 from mrd.moves import MoveModel
+from tests.joint_instances import small_instances
 from tests.joint_oracle import shortest_makespan
 
 EXAMPLES = int(os.environ.get("MRD_ORACLE_EXAMPLES", "150"))
@@ -47,21 +48,8 @@ def test_a_swap_through_a_corridor_with_bays_counts_the_backing_out() -> None:
     assert 5 <= pair_bound(graph, s, g, dist, max_work=3) <= best
 
 
-@st.composite
-def instances(draw: st.DrawFn) -> tuple[np.ndarray, tuple[Cell, ...], tuple[Cell, ...], MoveModel]:
-    n = draw(st.integers(2, 3))
-    side = 6 if n == 2 else 4
-    w, h = draw(st.integers(2, side)), draw(st.integers(1, side))
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    blocked = rng.random((h, w)) < draw(st.floats(0.0, 0.4))
-    free = [(x, y) for y in range(h) for x in range(w) if not blocked[y, x]]
-    if len(free) < n + 1:
-        blocked[:] = False
-        free = [(x, y) for y in range(h) for x in range(w)]
-    starts = tuple(free[i] for i in rng.permutation(len(free))[:n])
-    goals = tuple(free[i] for i in rng.permutation(len(free))[:n])
-    model = MoveModel(corner_cutting=draw(st.booleans()), connectivity=draw(st.sampled_from([8, 8, 4])))
-    return blocked, starts, goals, model
+def instances() -> st.SearchStrategy[tuple[np.ndarray, tuple[Cell, ...], tuple[Cell, ...], MoveModel]]:
+    return small_instances(6, 1, 0.4)
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])

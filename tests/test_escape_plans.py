@@ -16,6 +16,7 @@ from mrd.grid import Cell
 from mrd.lacam import Config, JointGraph, JointPlanFailed, JointPlanner
 from mrd.moves import MoveModel
 from mrd.validate import validate
+from tests.joint_instances import small_instances
 from tests.joint_oracle import shortest_makespan
 
 EXAMPLES = int(os.environ.get("MRD_ORACLE_EXAMPLES", "150"))
@@ -112,21 +113,8 @@ def test_lacam_says_why_it_failed() -> None:
 
 
 # ---- every plan against the validator and the oracle -------------------------------------------------------
-@st.composite
-def instances(draw: st.DrawFn) -> tuple[np.ndarray, tuple[Cell, ...], tuple[Cell, ...], MoveModel]:
-    n = draw(st.integers(2, 3))
-    side = 5 if n == 2 else 4
-    w, h = draw(st.integers(2, side)), draw(st.integers(2, side))
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    blocked = rng.random((h, w)) < draw(st.floats(0.0, 0.35))
-    free = [(x, y) for y in range(h) for x in range(w) if not blocked[y, x]]
-    if len(free) < n + 1:
-        blocked[:] = False
-        free = [(x, y) for y in range(h) for x in range(w)]
-    starts = tuple(free[i] for i in rng.permutation(len(free))[:n])
-    goals = tuple(free[i] for i in rng.permutation(len(free))[:n])
-    model = MoveModel(corner_cutting=draw(st.booleans()), connectivity=draw(st.sampled_from([8, 8, 4])))
-    return blocked, starts, goals, model
+def instances() -> st.SearchStrategy[tuple[np.ndarray, tuple[Cell, ...], tuple[Cell, ...], MoveModel]]:
+    return small_instances(5, 2, 0.35)
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
