@@ -26,9 +26,10 @@ RERUN_041 = bytes([0, 41, 0, 0])
 """The Rerun version in an ``.rrd`` header (after ``RRF2``): 0.41.0."""
 
 
-def _unpack(tmp_path: Path) -> list[Path]:
+def _unpack(tmp_path: Path, fixtures: list[Path] = FIXTURES) -> list[Path]:
+    """The ``.rrd.xz`` fixtures decompressed into ``tmp_path``."""
     out = []
-    for xz in FIXTURES:
+    for xz in fixtures:
         rrd = tmp_path / xz.name.removesuffix(".xz")
         rrd.write_bytes(lzma.decompress(xz.read_bytes()))
         out.append(rrd)

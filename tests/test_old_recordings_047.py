@@ -11,7 +11,6 @@ computed by the code under test.
 from __future__ import annotations
 
 import difflib
-import lzma
 from pathlib import Path
 
 import pytest
@@ -21,6 +20,7 @@ from mrd import schema
 from mrd.cli import main
 from tests.test_old_recordings import METRICS_SINCE
 from tests.test_old_recordings import _dropping as dropping
+from tests.test_old_recordings import _unpack as unpack
 
 HERE = Path(__file__).parent / "old_recordings" / "rerun047"
 FIXTURES = sorted(HERE.glob("*.rrd.xz"))
@@ -30,12 +30,7 @@ RERUN_047 = bytes([0, 47])
 
 
 def _unpack(tmp_path: Path) -> list[Path]:
-    out = []
-    for xz in FIXTURES:
-        rrd = tmp_path / xz.name.removesuffix(".xz")
-        rrd.write_bytes(lzma.decompress(xz.read_bytes()))
-        out.append(rrd)
-    return out
+    return unpack(tmp_path, FIXTURES)
 
 
 def test_the_fixtures_are_schema_2_files_of_rerun_047(tmp_path: Path) -> None:
