@@ -17,14 +17,19 @@ A test-only shortcut, used only where it cannot change what a test checks:
   process's environment (the whole suite then runs as before);
 * tests about start-up, signals or process trees use real processes (``subprocess``), not this.
 
-Forking after imports is safe here because nothing the server imported has started a thread: Rerun's
-runtime starts on first use, and the compiled kernel is plain machine code (the fuzz fork server relies on
-the same, ``tests/fuzz/forkserver.py``). If that ever changes, calls hang and fail on their timeout.
+Forking after imports: importing Rerun (0.47) starts its runtime's threads (two ``tokio-rt-worker``) and
+pyarrow's allocator one; a forked child has none of them, which is safe only while the commands need none:
+the SDK's file sink and reader start what they need in the process that uses them (every recording and
+reading test of the suite runs this way), and the compiled kernel is plain machine code. The fuzz fork
+server relies on the same (``tests/fuzz/forkserver.py``). If that ever changes, calls hang and fail on their
+timeout, never silently.
 
 Process tree: when the test process exits it closes the server's standard input; the server then reaps
 every call and exits, so the calls' CPU time counts for the test run as a fresh process's would. The
 server dies with the test process (``PR_SET_PDEATHSIG``), each call's waiter with the server, and each
 command with its waiter; a call that times out has its command's process group killed.
+
+``run_python()`` runs a Python script (``python SCRIPT``, as the docs' examples are run) the same way.
 
 ``shim_dir()`` writes an executable ``mrd`` that lets shell examples call the warm ``mrd``: a
 small script that sends its own argv, folder, environment and streams to the server and exits with the
@@ -159,8 +164,30 @@ def run(
 
         return subprocess.run([*COLD_CLI, *args], cwd=cwd, env=env, capture_output=True, text=True,
                               timeout=timeout, input=input, preexec_fn=limit)  # fmt: skip
+    return _warm_call({"argv": list(args), "fsize": fsize}, cwd, env, timeout, ["mrd", *args])
+
+
+def run_python(
+    script: Path | str, *, cwd: Path | str | None = None, env: dict[str, str] | None = None,
+    timeout: float | None = 600,
+) -> subprocess.CompletedProcess[str]:
+    """``subprocess.run([sys.executable, script], capture_output=True, text=True, ...)``, on the warm
+    server (the script runs as ``__main__`` with mrd and its dependencies already imported) when that
+    cannot change the result."""
+    if not warm(env):
+        return subprocess.run([sys.executable, str(script)], cwd=cwd, env=env, capture_output=True,
+                              text=True, timeout=timeout)  # fmt: skip
+    req = {"argv": [], "script": str(Path(script).resolve()), "fsize": None}
+    return _warm_call(req, cwd, env, timeout, [sys.executable, str(script)])
+
+
+def _warm_call(
+    req: dict[str, Any], cwd: Path | str | None, env: dict[str, str] | None, timeout: float | None,
+    shown: list[str],
+) -> subprocess.CompletedProcess[str]:
+    """One call on the warm server, its streams captured as ``subprocess.run`` captures them."""
     env = dict(os.environ if env is None else env)
-    req = {"argv": list(args), "cwd": str(cwd or os.getcwd()), "env": env, "fsize": fsize}
+    req = {**req, "cwd": str(cwd or os.getcwd()), "env": env}
     (out_r, out_w), (err_r, err_w) = os.pipe(), os.pipe()  # pipes, as subprocess: no file-size limit on them
     chunks: dict[int, list[bytes]] = {out_r: [], err_r: []}
     readers = [threading.Thread(target=_drain, args=(fd, chunks[fd]), daemon=True) for fd in (out_r, err_r)]
@@ -170,12 +197,12 @@ def run(
         with open(os.devnull, "rb") as null:
             code = _request(req, (null.fileno(), out_w, err_w), timeout, close=(out_w, err_w))
     except TimeoutError:
-        raise subprocess.TimeoutExpired(["mrd", *args], timeout or 0) from None
+        raise subprocess.TimeoutExpired(shown, timeout or 0) from None
     finally:
         for t in readers:
             t.join()
     stdout, stderr = (b"".join(chunks[fd]).decode(errors="replace") for fd in (out_r, err_r))
-    return subprocess.CompletedProcess(["mrd", *args], code, stdout, stderr)
+    return subprocess.CompletedProcess(shown, code, stdout, stderr)
 
 
 def _drain(fd: int, into: list[bytes]) -> None:
@@ -329,12 +356,20 @@ def _command(req: dict[str, Any], fds: list[int]) -> None:
     if req.get("fsize") is not None:
         resource.setrlimit(resource.RLIMIT_FSIZE, (req["fsize"], req["fsize"]))
     os.chdir(req["cwd"])
-    sys.argv = ["mrd", *req["argv"]]
+    script = req.get("script")
+    sys.argv = [script, *req["argv"]] if script else ["mrd", *req["argv"]]
+    if script:
+        sys.path[0] = str(Path(script).resolve().parent)  # as ``python SCRIPT`` has it, not ``-m``'s folder
     code = 0
     try:
-        from mrd.__main__ import main
+        if script:
+            import runpy
 
-        main()
+            runpy.run_path(script, run_name="__main__")
+        else:
+            from mrd.__main__ import main
+
+            main()
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
         if not isinstance(exc.code, int) and exc.code is not None:

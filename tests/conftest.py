@@ -67,7 +67,8 @@ def _builds_shared_fixtures(path: Any) -> bool:
 
 def pytest_collection_modifyitems(config: Any, items: list[Any]) -> None:
     """A file that builds shared fixtures runs whole on one worker (an ``xdist_group``); every other test
-    is handed out one by one, which keeps both workers busy to the end."""
+    is handed out one by one, which keeps both workers busy to the end. A file whose shared fixture is
+    cheap beside its tests says ``SPREAD_OVER_WORKERS = True`` (each worker then builds it once)."""
     import pytest
 
     shared: dict[Any, bool] = {}
@@ -75,5 +76,5 @@ def pytest_collection_modifyitems(config: Any, items: list[Any]) -> None:
         path = item.path
         if path not in shared:
             shared[path] = _builds_shared_fixtures(path)
-        if shared[path]:
+        if shared[path] and not getattr(getattr(item, "module", None), "SPREAD_OVER_WORKERS", False):
             item.add_marker(pytest.mark.xdist_group(path.stem))

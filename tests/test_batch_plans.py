@@ -20,6 +20,7 @@ from mrd.batch.plan import plan_runs
 from mrd.batch.results import ERROR, OK, load_results
 from mrd.batch.runner import run_batch
 from mrd.batch.spec import SpecError, load_spec
+from tests import cli_server
 from tests.test_replay import MAP, RANDOM_MAP, RANDOM_SCEN, lacam_solve, scen_text, write_result_txt
 
 CLI = [sys.executable, "-c", "from mrd.cli import main; main()"]
@@ -32,7 +33,7 @@ B = [(4, 2), (3, 2), (2, 2), (1, 2), (0, 2)]
 
 
 def mrd(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+    return cli_server.run(list(args), cwd=cwd, timeout=600)  # the warm test CLI (tests/cli_server.py)
 
 
 def spec_file(folder: Path, body: str) -> Path:

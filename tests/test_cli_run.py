@@ -4,21 +4,17 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from tests import cli_server
 
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "movingai"
 
 
 def mrd(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-c", "from mrd.cli import main; main()", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    return cli_server.run(list(args), timeout=120)  # the warm test CLI (tests/cli_server.py)
 
 
 def test_run_json_worked_example() -> None:

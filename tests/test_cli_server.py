@@ -37,6 +37,31 @@ def test_warm_calls_answer_as_fresh_processes(tmp_path: Path) -> None:
     # the two recordings differ only in Rerun's random ids; their analyses (compared above) are equal
 
 
+SCRIPT = """\
+import os, sys
+from pathlib import Path
+from mrd.scenario_files import load_scenario
+print(__name__, Path(sys.argv[0]).name, len(sys.argv), Path(sys.path[0]).name, Path.cwd().name)
+print(os.environ.get("MRD_TEST_SCRIPT_VALUE"), load_scenario("paper/demo").name)
+print("to stderr", file=sys.stderr)
+raise SystemExit(3)
+"""
+
+
+def test_a_warm_python_script_runs_as_python_script_does(tmp_path: Path) -> None:
+    """``run_python`` (the docs' Python examples): ``__name__``, ``argv``, ``sys.path[0]``, folder,
+    environment, streams and exit status as ``python SCRIPT``."""
+    (tmp_path / "here").mkdir()
+    script = tmp_path / "here" / "example.py"
+    script.write_text(SCRIPT)
+    env = {**os.environ, "MRD_TEST_SCRIPT_VALUE": "42"}
+    warm = cli_server.run_python(script, cwd=tmp_path, env=env)
+    cold = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert cold.returncode == 3 and "__main__ example.py 1 here" in cold.stdout, cold
+    assert (warm.returncode, warm.stdout, warm.stderr) == (cold.returncode, cold.stdout, cold.stderr)
+
+
 def test_an_import_time_setting_runs_cold() -> None:
     other = "" if os.environ.get("MRD_KERNEL") == "python" else "python"
     assert not cli_server.warm({**os.environ, "MRD_KERNEL": other})

@@ -161,8 +161,7 @@ def _run_python(ex: Example, folder: Path, monkeypatch: pytest.MonkeyPatch) -> N
         return
     script = folder / "example.py"
     script.write_text(ex.body)
-    r = subprocess.run([sys.executable, str(script)], cwd=folder, env=_env(), capture_output=True, text=True,
-                       timeout=900)  # fmt: skip
+    r = cli_server.run_python(script, cwd=folder, env=_env(), timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
 
 
@@ -243,7 +242,6 @@ def test_there_is_a_notebook_example() -> None:
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS, ids=lambda p: p.name)
 def test_the_notebook_example_runs(notebook: Path, tmp_path: Path) -> None:
-    r = subprocess.run([sys.executable, str(notebook)], cwd=tmp_path, env=_env(), capture_output=True,
-                       text=True, timeout=900)  # fmt: skip
+    r = cli_server.run_python(notebook, cwd=tmp_path, env=_env(), timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.strip(), "the notebook printed nothing"

@@ -9,19 +9,20 @@ import subprocess
 import sys
 from pathlib import Path
 
+from tests import cli_server
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _mrd(
     *args: str, cwd: Path, env: dict[str, str] | None = None, module: str = "mrd.cli"
 ) -> subprocess.CompletedProcess[str]:
-    code = "from mrd.cli import main; main()"
-    if module != "mrd.cli":
-        code = f"import runpy; runpy.run_module({module!r}, run_name='__main__')"
-    return subprocess.run(
-        [sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, timeout=600,
-        env={**os.environ, "PYTHONPATH": str(REPO), "COLUMNS": "80", **(env or {})},
-    )  # fmt: skip
+    full = {**os.environ, "PYTHONPATH": str(REPO), "COLUMNS": "80", **(env or {})}
+    if module == "mrd.cli":  # the warm test CLI (tests/cli_server.py)
+        return cli_server.run(list(args), cwd=cwd, env=full, timeout=600)
+    code = f"import runpy; runpy.run_module({module!r}, run_name='__main__')"
+    return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=600, env=full)  # fmt: skip
 
 
 def test_record_into_a_file_writes_no_progress_frames(tmp_path: Path) -> None:

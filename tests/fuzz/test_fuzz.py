@@ -16,6 +16,8 @@ from tests.fuzz.save import save_case
 from tests.fuzz.surfaces import SURFACES, case_for
 
 EXAMPLES = int(os.environ.get("MRD_FUZZ_EXAMPLES", "300"))
+SHARDS = 6  # the sample as six tests of EXAMPLES/6, so that both xdist workers share it
+SPREAD_OVER_WORKERS = True  # tests/conftest.py: each worker builds `_warm` once, none runs the file whole
 SAVE = Path(os.environ.get("MRD_FUZZ_SAVE", ".fuzz-failures"))
 
 
@@ -25,10 +27,11 @@ def _warm(tmp_path_factory: pytest.TempPathFactory) -> None:
     warm_up(tmp_path_factory.mktemp("warm"))
 
 
-@settings(max_examples=EXAMPLES, deadline=None, database=None,
+@pytest.mark.parametrize("shard", range(SHARDS))
+@settings(max_examples=-(-EXAMPLES // SHARDS), deadline=None, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
 @given(seed=st.integers(min_value=0, max_value=2**31 - 1))
-def test_fuzz_case_ends_cleanly(seed: int, tmp_path_factory: pytest.TempPathFactory) -> None:
+def test_fuzz_case_ends_cleanly(shard: int, seed: int, tmp_path_factory: pytest.TempPathFactory) -> None:
     case = case_for(seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
