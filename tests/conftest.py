@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import os
 import signal
 import subprocess
 import sys
@@ -18,6 +19,13 @@ from collections.abc import Callable
 from typing import Any
 
 PR_SET_PDEATHSIG = 1
+
+# Bytecode caching for the test run: with PYTHONDONTWRITEBYTECODE set (as in some CI images and this
+# project's own sandboxes), every process the suite starts compiles mrd's modules from source again and
+# pytest rewrites every test module again in each xdist worker (7.5 s of CPU a worker, half of it that).
+# Caching changes no behaviour; tests that are about the variable set it themselves.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 # A test run started in the background by a non-interactive shell (`cmd &`, nohup, some CI runners)
 # inherits SIGINT ignored, and so would every process it starts: the Ctrl-C tests would then see their
