@@ -61,28 +61,44 @@ if sys.platform == "linux":
 
 
 # ---- how pytest-xdist shares the tests out (README: `-n auto`; `--dist loadgroup` in pyproject.toml) ----
-SHARED_FIXTURE_SCOPES = ('scope="module"', 'scope="session"')
+SHARED_SCOPES = ("module", "session")
 
 
-def _builds_shared_fixtures(path: Any) -> bool:
-    """Does this test file define a module- or session-scoped fixture (one worker should build it once)?"""
+def _shared_fixtures(path: Any) -> frozenset[str]:
+    """The module- and session-scoped fixtures this test file defines (one worker should build each once);
+    ``request`` too when the file fetches fixtures by name (``getfixturevalue``)."""
+    import ast
+
     try:
-        text = path.read_text()
-    except OSError:
-        return False
-    return any(s in text for s in SHARED_FIXTURE_SCOPES)
+        tree = ast.parse(path.read_text())
+    except (OSError, SyntaxError):
+        return frozenset()
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            for dec in node.decorator_list:
+                scope = [k.value for k in getattr(dec, "keywords", []) if k.arg == "scope"]
+                if any(isinstance(v, ast.Constant) and v.value in SHARED_SCOPES for v in scope):
+                    names.add(node.name)
+    if "getfixturevalue" in path.read_text():  # fetched by name at run time: any test with `request`
+        names.add("request")
+    return frozenset(names)
 
 
 def pytest_collection_modifyitems(config: Any, items: list[Any]) -> None:
-    """A file that builds shared fixtures runs whole on one worker (an ``xdist_group``); every other test
-    is handed out one by one, which keeps both workers busy to the end. A file whose shared fixture is
-    cheap beside its tests says ``SPREAD_OVER_WORKERS = True`` (each worker then builds it once)."""
+    """The tests of a file that use one of its shared fixtures run on one worker (an ``xdist_group``), so
+    the fixture is built once; every other test is handed out one by one, which keeps both workers busy to
+    the end. A file whose shared fixture is cheap beside its tests says ``SPREAD_OVER_WORKERS = True``
+    (each worker then builds it once)."""
     import pytest
 
-    shared: dict[Any, bool] = {}
+    shared: dict[Any, frozenset[str]] = {}
     for item in items:
         path = item.path
         if path not in shared:
-            shared[path] = _builds_shared_fixtures(path)
-        if shared[path] and not getattr(getattr(item, "module", None), "SPREAD_OVER_WORKERS", False):
+            shared[path] = _shared_fixtures(path)
+        if getattr(getattr(item, "module", None), "SPREAD_OVER_WORKERS", False):
+            continue
+        used = set(getattr(item, "fixturenames", ()))
+        if shared[path] & used:
             item.add_marker(pytest.mark.xdist_group(path.stem))
