@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from mrd.analysis.from_events import RunCollector as RunCollector  # where mrd replay imports it from
 from mrd.analysis.tables import RunTables
 
 
