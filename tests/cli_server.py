@@ -29,7 +29,8 @@ every call and exits, so the calls' CPU time counts for the test run as a fresh 
 server dies with the test process (``PR_SET_PDEATHSIG``), each call's waiter with the server, and each
 command with its waiter; a call that times out has its command's process group killed.
 
-``run_python()`` runs a Python script (``python SCRIPT``, as the docs' examples are run) the same way.
+``run_python()`` runs a Python script (``python SCRIPT``, as the docs' examples are run) the same way, and
+``run_code()`` a ``python -c`` under a CPU-time limit (the tests that bound a run's CPU).
 
 ``shim_dir()`` writes an executable ``mrd`` that lets shell examples call the warm ``mrd``: a
 small script that sends its own argv, folder, environment and streams to the server and exits with the
@@ -179,6 +180,23 @@ def run_python(
                               text=True, timeout=timeout)  # fmt: skip
     req = {"argv": [], "script": str(Path(script).resolve()), "fsize": None}
     return _warm_call(req, cwd, env, timeout, [sys.executable, str(script)])
+
+
+def run_code(
+    code: str, args: list[str], *, cpu: int, env: dict[str, str] | None = None, timeout: float | None = 600,
+) -> subprocess.CompletedProcess[str]:
+    """``python -c CODE ARGS`` under ``RLIMIT_CPU`` (soft ``cpu`` s, hard ``cpu + 5``: SIGXCPU ends it, as
+    it would a fresh process; a forked child's CPU time starts at zero), on the warm server when that
+    cannot change the result: for tests that bound a run's CPU time."""
+    if not warm(env):
+
+        def limit() -> None:
+            resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 5))
+
+        return subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True,
+                              timeout=timeout, preexec_fn=limit)  # fmt: skip
+    req = {"argv": list(args), "code": code, "fsize": None, "cpu": cpu}
+    return _warm_call(req, None, env, timeout, [sys.executable, "-c", code, *args])
 
 
 def _warm_call(
@@ -355,17 +373,23 @@ def _command(req: dict[str, Any], fds: list[int]) -> None:
     sys.dont_write_bytecode = bool(req["env"].get("PYTHONDONTWRITEBYTECODE"))
     if req.get("fsize") is not None:
         resource.setrlimit(resource.RLIMIT_FSIZE, (req["fsize"], req["fsize"]))
+    if req.get("cpu") is not None:
+        resource.setrlimit(resource.RLIMIT_CPU, (req["cpu"], req["cpu"] + 5))
     os.chdir(req["cwd"])
-    script = req.get("script")
-    sys.argv = [script, *req["argv"]] if script else ["mrd", *req["argv"]]
+    script, source = req.get("script"), req.get("code")
+    sys.argv = [script or ("-c" if source else "mrd"), *req["argv"]]
     if script:
         sys.path[0] = str(Path(script).resolve().parent)  # as ``python SCRIPT`` has it, not ``-m``'s folder
+    elif source:
+        sys.path[0] = ""  # as ``python -c`` has it
     code = 0
     try:
         if script:
             import runpy
 
             runpy.run_path(script, run_name="__main__")
+        elif source:
+            exec(compile(source, "<string>", "exec"), {"__name__": "__main__", "__builtins__": __builtins__})
         else:
             from mrd.__main__ import main
 

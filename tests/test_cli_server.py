@@ -4,6 +4,7 @@ tests that use it would check something else than the product."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -60,6 +61,16 @@ def test_a_warm_python_script_runs_as_python_script_does(tmp_path: Path) -> None
                           text=True, timeout=600)  # fmt: skip
     assert cold.returncode == 3 and "__main__ example.py 1 here" in cold.stdout, cold
     assert (warm.returncode, warm.stdout, warm.stderr) == (cold.returncode, cold.stdout, cold.stderr)
+
+
+def test_warm_code_runs_as_python_c_does_and_its_cpu_limit_ends_it() -> None:
+    code = "import sys; print(sys.argv, repr(sys.path[0]), __name__); sys.exit(int(sys.argv[1]))"
+    warm = cli_server.run_code(code, ["4", "x"], cpu=60)
+    cold = subprocess.run([sys.executable, "-c", code, "4", "x"], capture_output=True, text=True, timeout=600)
+    assert cold.returncode == 4 and "['-c', '4', 'x'] '' __main__" in cold.stdout, cold
+    assert (warm.returncode, warm.stdout, warm.stderr) == (cold.returncode, cold.stdout, cold.stderr)
+    spin = cli_server.run_code("while True: pass", [], cpu=1, timeout=600)  # no wall bound reached first
+    assert spin.returncode == -signal.SIGXCPU, spin
 
 
 def test_an_import_time_setting_runs_cold() -> None:

@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -21,6 +18,7 @@ from mrd.scenario import RobotSpec, Scenario
 from mrd.scenario_files import list_scenarios, load_scenario
 from mrd.simulate import run
 from mrd.validate import validate
+from tests import cli_server
 from tests.joint_oracle import shortest_makespan
 
 DEADLOCK_SCENES = list_scenarios("deadlock/*")
@@ -95,15 +93,11 @@ until killed, as before the step budget, hits it and fails the test)."""
 
 
 def _run_bounded(name: str, corner_cutting: bool) -> dict[str, Any]:
-    """The run in a child process under RLIMIT_CPU (a generous wall-time backstop only)."""
+    """The run in a child process under RLIMIT_CPU (a generous wall-time backstop only; the warm test
+    server's fork when it can, ``tests/cli_server.py``)."""
 
-    def limit() -> None:
-        resource.setrlimit(resource.RLIMIT_CPU, (CPU_LIMIT, CPU_LIMIT + 5))
-
-    out = subprocess.run(
-        [sys.executable, "-c", _CHILD, name, "1" if corner_cutting else "0"],
-        capture_output=True, text=True, preexec_fn=limit, timeout=CPU_LIMIT * 20, check=False,
-    )  # fmt: skip
+    out = cli_server.run_code(_CHILD, [name, "1" if corner_cutting else "0"], cpu=CPU_LIMIT,
+                              timeout=CPU_LIMIT * 20)  # fmt: skip
     assert out.returncode == 0, out.stderr[-2000:]
     result: dict[str, Any] = json.loads(out.stdout)
     return result
