@@ -52,7 +52,8 @@ run(warm, "mrdstar", plans=False)
 import numpy as np
 from mrd import joint_bfs
 ptr, idx = np.array([0, 1, 2], dtype=np.int64), np.array([1, 0], dtype=np.int64)
-joint_bfs.bfs(0, ptr, idx, 99)
+if hasattr(joint_bfs, "bfs"):  # older checkouts
+    joint_bfs.bfs(0, ptr, idx, 99)
 if hasattr(joint_bfs, "DistTable"):
     joint_bfs.DistTable(0, ptr, idx, 99)[1]
 sc = movingai_scenario(f"{bench}/maps/{name}.map", f"{bench}/scen/{name}-random-1.scen", n)

@@ -55,21 +55,24 @@ def classify(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> ConflictKind | N
     """The first of CST1, CST2, CST3, CST4, CST5, crowding that holds, in Fig. 40's order.
 
     A robot that does not move this step has next == current.
+
+    The chain of the functions above, unrolled (MR-D* Lite asks it for every near pair, several times per
+    step): CST1, CST4 and CST5 need the same next cell, so they are tried in that branch only.
+    tests/test_conflicts.py holds it against the chain on every configuration of a small box.
     """
-    args = (hi_c, hi_n, lo_c, lo_n)
-    if cst1(*args):
-        return "CST1"
-    if cst2(*args):
+    if hi_n == lo_n:
+        if hi_c[0] != hi_n[0] and hi_c[1] != hi_n[1] and lo_c[0] != lo_n[0] and lo_c[1] != lo_n[1]:
+            return "CST1"
+        if hi_n == lo_c and hi_c != lo_n:
+            return "CST2"
+        if lo_n == hi_c:
+            return "CST3"
+        return "CST4" if adjacent(hi_c, lo_c) else "CST5"
+    if hi_n == lo_c and hi_c != lo_n:
         return "CST2"
-    if cst3(*args):
+    if lo_n == hi_c:
         return "CST3"
-    if cst4(*args):
-        return "CST4"
-    if cst5(*args):
-        return "CST5"
-    if crowding(*args):
-        return "crowding"
-    return None
+    return "crowding" if adjacent(hi_n, lo_n) else None
 
 
 def crossing(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> bool:
@@ -80,3 +83,30 @@ def crossing(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> bool:
     (this is its rule, ``mrd.validate.crossing``).
     """
     return validate.crossing(hi_c, hi_n, lo_c, lo_n)
+
+
+
+def collides(moves: list[tuple[Cell, Cell]]) -> bool:
+    """Whether ``mrd.validate.step_collisions(moves)`` finds any pair, without listing them: the cheap
+    test MR-D* Lite's guard runs over every robot each step (collisions are rare; the pairs, in order,
+    are asked of ``step_collisions`` only when there is one).
+
+    Each rule has a witness seen here, and each witness is a collision: a vertex collision is a repeated
+    target; a swap is a move whose reverse is also a move; two diagonal moves through one 2x2 square
+    cross (opposite diagonals), swap or share a target (one diagonal). tests/test_conflicts.py holds it
+    against ``step_collisions``.
+    """
+    targets = {v for _u, v in moves}
+    if len(targets) != len(moves):
+        return True
+    edges = {(u, v) for u, v in moves if u != v}
+    squares: set[Cell] = set()
+    for u, v in edges:
+        if (v, u) in edges:
+            return True
+        if u[0] != v[0] and u[1] != v[1]:
+            sq = (min(u[0], v[0]), min(u[1], v[1]))
+            if sq in squares:
+                return True
+            squares.add(sq)
+    return False

@@ -65,6 +65,7 @@ class DStarLite:
         self.height, self.width = (int(n) for n in mask.shape)
         self.layout = Layout(self.width, self.height, self.model)
         self._scale = self.layout.scale
+        self._wp = self.layout.wp
         self._moves = self.layout.moves()
         for name, cell in (("start", start), ("goal", goal)):
             if not self.layout.inside(cell):
@@ -152,9 +153,10 @@ class DStarLite:
 
         Changes are applied by the next ``update()`` (the ScanGraph step of the paper).
         """
-        if not self.layout.inside(cell):
+        x, y = cell
+        if not (0 <= x < self.width and 0 <= y < self.height):  # Layout.inside and Layout.id, inlined
             raise ValueError(f"cell {cell} is outside the grid")
-        s = self.layout.id(cell)
+        s = (y + 1) * self._wp + x + 1
         flags = self.backend.flags
         if bool(flags[s]) == blocked:
             return False

@@ -49,7 +49,7 @@ from dataclasses import dataclass, replace
 from typing import TypedDict, Unpack
 
 from mrd.auv import PAPER_READING, AuvTemplate, TemplateSet
-from mrd.conflicts import adjacent, classify, crossing, cst2
+from mrd.conflicts import adjacent, classify, collides, crossing, cst2
 from mrd.escape import STALL_STEPS, EscapeLayer, first_collision
 from mrd.escape_view import EscapeDecision, EscapeView
 from mrd.events import ConflictEvent, ConflictKind, EscapeEvent, StepRecord
@@ -397,7 +397,8 @@ class MRDStarLite(GridPlanner):
         than moved into a collision. Waiting is always safe: no robot enters a cell another stands on
         unless both are in the escape group."""
         while True:
-            hit = first_collision([(r.pos, r.next_cell()) for r in self.robots])
+            moves = [(r.pos, r.next_cell()) for r in self.robots]
+            hit = first_collision(moves) if collides(moves) else None  # the screen first: hits are rare
             if hit is None:
                 return
             i, j = hit

@@ -38,6 +38,8 @@ class GridPlanner(ABC):
         self.truth = scenario.truth
         self.capture_fields = capture_fields
         self.robots = [RobotAgent(i, spec, scenario) for i, spec in enumerate(scenario.robots)]
+        self._parked_steps: dict[int, tuple[tuple[object, ...], RobotStep]] = {}
+        """Per parked robot, the key of its last record and the record (``finish_step``)."""
 
     @abstractmethod
     def decide(self, step: int) -> StepRecord:
@@ -52,47 +54,62 @@ class GridPlanner(ABC):
         escapes: Sequence[EscapeEvent] = (),
     ) -> StepRecord:
         out = []
+        parked = self._parked_steps
         for r in self.robots:
+            if r.status != ACTIVE and r.forced is None and r.index not in reports and not self.capture_fields:
+                # a parked robot (at its goal or stopped, not planning, not moved): its record is that of
+                # the last step it was parked the same way (records are immutable; the key is all it reads)
+                key = (r.status, r.pos, r.heading, r.temp_changes)
+                kept = parked.get(r.index)
+                if kept is None or kept[0] != key:
+                    kept = parked[r.index] = (key, self._robot_step(r, (), 0.0, 0, wait_reason, False))
+                out.append(kept[1])
+                continue
             discovered, seconds, expansions = reports.get(r.index, ((), 0.0, 0))
-            nxt = r.next_move()
-            if r.forced is not None:  # moved by mrdstar's escape layer (or held by its guard)
-                action, target = ("move", r.forced) if r.forced != r.pos else ("wait", r.pos)
-                reason = "" if action == "move" else "escape"
-            elif r.status == AT_GOAL:
-                action, target, reason = "at_goal", r.pos, ""
-            elif r.status == STOPPED:
-                action, target, reason = "stopped", r.pos, ""
-            elif nxt is None:
-                action, target, reason = "wait", r.pos, wait_reason
-            else:
-                action, target, reason = "move", nxt[0], ""
-            path: tuple[Cell, ...]
-            if r.forced is not None:
-                path = (r.pos, r.forced) if r.forced != r.pos else (r.pos,)
-            elif r.status == ACTIVE and self.capture_plans:
-                path = tuple(r.dstar.path(r.heading, PATH_CAP))
-            elif r.status == ACTIVE:
-                path = ()
-            else:
-                path = (r.pos,)
-            out.append(
-                RobotStep(
-                    robot=r.index,
-                    position=r.pos,
-                    heading=r.heading,
-                    next_position=target,
-                    action=action,  # type: ignore[arg-type]
-                    wait_reason=reason,
-                    auvs=tuple(r.temp.values()),
-                    planned_path=path,
-                    discovered=discovered,
-                    keys=r.keys(expansions) if self.capture_keys and r.index in reports else None,
-                    replan_us=seconds * 1e6,
-                    g_field=r.dstar.g_field() if self.capture_fields else None,
-                    rhs_field=r.dstar.rhs_field() if self.capture_fields else None,
-                )
-            )
+            out.append(self._robot_step(r, discovered, seconds, expansions, wait_reason, r.index in reports))
         return StepRecord(step, tuple(out), tuple(conflicts), tuple(escapes))
+
+    def _robot_step(
+        self, r: RobotAgent, discovered: tuple[Cell, ...], seconds: float, expansions: int, wait_reason: str,
+        reported: bool,
+    ) -> RobotStep:  # fmt: skip
+        """Robot ``r``'s record of this step (``reported``: it ran UpdatePath, or sensed for an escape)."""
+        nxt = r.next_move()
+        if r.forced is not None:  # moved by mrdstar's escape layer (or held by its guard)
+            action, target = ("move", r.forced) if r.forced != r.pos else ("wait", r.pos)
+            reason = "" if action == "move" else "escape"
+        elif r.status == AT_GOAL:
+            action, target, reason = "at_goal", r.pos, ""
+        elif r.status == STOPPED:
+            action, target, reason = "stopped", r.pos, ""
+        elif nxt is None:
+            action, target, reason = "wait", r.pos, wait_reason
+        else:
+            action, target, reason = "move", nxt[0], ""
+        path: tuple[Cell, ...]
+        if r.forced is not None:
+            path = (r.pos, r.forced) if r.forced != r.pos else (r.pos,)
+        elif r.status == ACTIVE and self.capture_plans:
+            path = tuple(r.dstar.path(r.heading, PATH_CAP))
+        elif r.status == ACTIVE:
+            path = ()
+        else:
+            path = (r.pos,)
+        return RobotStep(
+            robot=r.index,
+            position=r.pos,
+            heading=r.heading,
+            next_position=target,
+            action=action,  # type: ignore[arg-type]
+            wait_reason=reason,
+            auvs=tuple(r.temp.values()),
+            planned_path=path,
+            discovered=discovered,
+            keys=r.keys(expansions) if self.capture_keys and reported else None,
+            replan_us=seconds * 1e6,
+            g_field=r.dstar.g_field() if self.capture_fields else None,
+            rhs_field=r.dstar.rhs_field() if self.capture_fields else None,
+        )
 
     def apply(self, record: StepRecord) -> None:
         for r, rs in zip(self.robots, record.robots, strict=True):

@@ -18,6 +18,9 @@ from mrd.moves import Heading, SmallestTurn, TieBreak, direction_of, snap_headin
 from mrd.planner import ACTIVE, AT_GOAL, RobotStatus
 from mrd.scenario import TRUTH_HIDDEN, RobotSpec, Scenario
 
+_OBSTACLE = int(OBSTACLE)
+"""``CellState.OBSTACLE`` as a plain int, for the per-cell lookups of the step loop."""
+
 
 class RobotAgent:
     def __init__(self, index: int, spec: RobotSpec, scenario: Scenario, tie_break: TieBreak | None = None):
@@ -33,6 +36,8 @@ class RobotAgent:
         )
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
+        self.temp_changes = 0
+        """Counts the changes of ``temp`` (part of a parked robot's record key, ``finish_step``)."""
         self.status: RobotStatus = AT_GOAL if spec.start == spec.goal else ACTIVE
         self.keep_plans = False
         """Set by the MR-D* Lite planners: ``keep`` is tracked (docs/decisions.md, plans kept among ties)."""
@@ -78,9 +83,13 @@ class RobotAgent:
     # ---- temporary blocks (AUVs) ---------------------------------------------------------------
     def clear_temp(self) -> None:
         """Line 30 of Fig. 40: all AUVs set for this robot before are cleared."""
-        for c in self.temp:
-            self.dstar.set_blocked(c, bool(self.belief[c[1], c[0]] == OBSTACLE))
+        if not self.temp:
+            return
+        belief, set_blocked = self.belief, self.dstar.set_blocked
+        for x, y in self.temp:
+            set_blocked((x, y), belief.item(y, x) == _OBSTACLE)
         self.temp.clear()
+        self.temp_changes += 1
 
     def add_temp(self, cells: tuple[Cell, ...], template: str, source: int) -> tuple[Cell, ...]:
         """Block cells for this robot; its own cell and off-map cells are skipped. Returns those added."""
@@ -90,6 +99,7 @@ class RobotAgent:
                 continue
             if c not in self.temp:
                 self.temp[c] = AuvCell(c, template, source)
+                self.temp_changes += 1
                 self.dstar.set_blocked(c, True)
             added.append(c)
         return tuple(added)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from mrd.auv import PAPER_READING
 from mrd.conflicts import adjacent, classify, crossing
+from mrd.grid import Cell
 
 
 def test_cst1_both_diagonal_into_one_cell() -> None:
@@ -71,3 +72,55 @@ def test_new_cells_counts_only_cells_that_were_not_auvs_yet() -> None:
                 total += 1
                 partial += c.new_cells < len(c.cells)
     assert total and partial  # both kinds occur
+
+
+def test_collides_is_whether_step_collisions_finds_a_pair() -> None:
+    """The guard's screen against the one-step rule itself, on dense random steps in a small box (every
+    kind of collision, and collision-free steps, occur often)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from mrd.conflicts import collides
+    from mrd.validate import step_collisions
+
+    cell = st.tuples(st.integers(0, 3), st.integers(0, 3))
+    step = st.tuples(st.integers(-1, 1), st.integers(-1, 1))
+    moves = st.lists(st.tuples(cell, step), max_size=10).map(
+        lambda ms: [(c, (c[0] + d[0], c[1] + d[1])) for c, d in ms]
+    )
+
+    @settings(max_examples=3000, deadline=None, derandomize=True)
+    @given(moves)
+    def check(ms: list[tuple[tuple[int, int], tuple[int, int]]]) -> None:
+        assert collides(ms) == bool(step_collisions(ms))
+
+    check()
+
+
+def _classify_chain(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> str | None:
+    """Fig. 40's else-if chain (lines 36-43), literally: the oracle of the unrolled ``classify``."""
+    from mrd.conflicts import crowding, cst1, cst2, cst3, cst4, cst5
+
+    for name, rule in (("CST1", cst1), ("CST2", cst2), ("CST3", cst3), ("CST4", cst4), ("CST5", cst5),
+                       ("crowding", crowding)):  # fmt: skip
+        if rule(hi_c, hi_n, lo_c, lo_n):
+            return name
+    return None
+
+
+def test_classify_is_the_chain_on_every_configuration_of_a_box() -> None:
+    """Every pair of current cells in a 4x4 box, every pair of next cells one move away or a wait:
+    all the types, equal cells and far pairs occur."""
+    box = [(x, y) for x in range(4) for y in range(4)]
+    steps = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)]
+    seen = set()
+    for hi_c in box:
+        for lo_c in box:
+            for a in steps:
+                hi_n = (hi_c[0] + a[0], hi_c[1] + a[1])
+                for b in steps:
+                    lo_n = (lo_c[0] + b[0], lo_c[1] + b[1])
+                    kind = classify(hi_c, hi_n, lo_c, lo_n)
+                    assert kind == _classify_chain(hi_c, hi_n, lo_c, lo_n), (hi_c, hi_n, lo_c, lo_n)
+                    seen.add(kind)
+    assert seen == {"CST1", "CST2", "CST3", "CST4", "CST5", "crowding", None}
