@@ -97,8 +97,7 @@ class KernelBackend:
         self.cells[[_k.C_G, _k.C_RHS]] = _k.INF
         self.cells[_k.C_BLOCKED] = np.frombuffer(layout.padded(mask), dtype=np.uint8)
         self.flags = self.cells[_k.C_BLOCKED]  # a view: the façade's set_blocked writes into the search
-        table = layout.model.table(layout.wp)
-        self.moves = np.stack([table.offsets, table.costs, table.corner_a, table.corner_b, table.dirs])
+        self.moves = layout.move_array()
         compact_at = max(0, 2 * n + heap_slack)
         self.heap = np.zeros((3, max(compact_at, n + 1)), dtype=np.int64)
         self.state = np.zeros(_k.STATE_SIZE, dtype=np.int64)

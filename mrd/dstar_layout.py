@@ -8,6 +8,7 @@ Cells are integer ids on a grid padded with a permanently blocked one-cell borde
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Collection
 from dataclasses import dataclass, field
@@ -58,7 +59,12 @@ class Layout:
             object.__setattr__(self, name, value)  # derived fields of a frozen dataclass
 
     def moves(self) -> tuple[Move, ...]:
-        return self.model.table(self.wp).rows()
+        return _rows(self.model, self.wp)
+
+    def move_array(self) -> npt.NDArray[np.int64]:
+        """The move table as the kernel's ``moves`` array (rows: offsets, costs, corner a, corner b,
+        directions), shared by every search on this geometry: the kernel only reads it."""
+        return _move_array(self.model, self.wp)
 
     def padded(self, mask: npt.NDArray[np.bool_]) -> bytes:
         """The blocked flags per id: ``mask`` inside a border of blocked cells."""
@@ -97,6 +103,18 @@ class Layout:
         """A per-id array (internal units, inf allowed) as a ``[y, x]`` field in cost units."""
         arr = np.asarray(flat, dtype=np.float64).reshape(self.height + 2, self.wp)
         return np.ascontiguousarray(arr[1:-1, 1:-1]) / self.scale
+
+
+@functools.lru_cache(maxsize=64)
+def _rows(model: MoveModel, stride: int) -> tuple[Move, ...]:
+    """``MoveModel.table(stride).rows()``, once per geometry (every robot of a run shares it)."""
+    return model.table(stride).rows()
+
+
+@functools.lru_cache(maxsize=64)
+def _move_array(model: MoveModel, stride: int) -> npt.NDArray[np.int64]:
+    table = model.table(stride)
+    return np.stack([table.offsets, table.costs, table.corner_a, table.corner_b, table.dirs])
 
 
 def legal_moves(moves: tuple[Move, ...], blocked: Flags, s: int) -> list[tuple[int, int, int]]:

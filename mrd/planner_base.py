@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from mrd.events import PATH_CAP, ConflictEvent, EscapeEvent, RobotStep, StepRecord
 from mrd.grid import Cell
 from mrd.planner import ACTIVE, AT_GOAL, STOPPED, RobotStatus, no_clock
-from mrd.robot import RobotAgent
+from mrd.robot import RobotAgent, StartKnowledge
 from mrd.scenario import Scenario
 
 StepReport = tuple[tuple[Cell, ...], float, int]
@@ -37,7 +37,8 @@ class GridPlanner(ABC):
         self.scenario = scenario
         self.truth = scenario.truth
         self.capture_fields = capture_fields
-        self.robots = [RobotAgent(i, spec, scenario) for i, spec in enumerate(scenario.robots)]
+        start = StartKnowledge(scenario)
+        self.robots = [RobotAgent(i, spec, scenario, start=start) for i, spec in enumerate(scenario.robots)]
         self._parked_steps: dict[int, tuple[tuple[object, ...], RobotStep]] = {}
         """Per parked robot, the key of its last record and the record (``finish_step``)."""
 

@@ -22,17 +22,31 @@ _OBSTACLE = int(OBSTACLE)
 """``CellState.OBSTACLE`` as a plain int, for the per-cell lookups of the step loop."""
 
 
+class StartKnowledge:
+    """What every robot of a scenario knows at the start (``Scenario.initial_belief``), its blocked mask
+    and its count of unknown cells: computed once per planner, each robot copies the belief."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.belief: npt.NDArray[np.uint8] = scenario.initial_belief().states
+        self.blocked: npt.NDArray[np.bool_] = self.belief == OBSTACLE
+        self.unknown = int(np.count_nonzero(self.belief == UNKNOWN))
+
+
 class RobotAgent:
-    def __init__(self, index: int, spec: RobotSpec, scenario: Scenario, tie_break: TieBreak | None = None):
+    def __init__(
+        self, index: int, spec: RobotSpec, scenario: Scenario, tie_break: TieBreak | None = None,
+        start: StartKnowledge | None = None,
+    ) -> None:  # fmt: skip
+        start = start or StartKnowledge(scenario)
         self.index = index
         self.id = spec.id
         self.start = spec.start
         self.goal = spec.goal
         self.pos: Cell = spec.start
         self.heading: Heading = snap_heading(spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1])
-        self.belief: npt.NDArray[np.uint8] = scenario.initial_belief().states.copy()
+        self.belief: npt.NDArray[np.uint8] = start.belief.copy()
         self.dstar: DStarLite = make_dstar(
-            self.belief == OBSTACLE, spec.start, spec.goal, scenario.model, tie_break or SmallestTurn()
+            start.blocked, spec.start, spec.goal, scenario.model, tie_break or SmallestTurn()
         )
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
@@ -50,7 +64,7 @@ class RobotAgent:
         """Set by ``MRDStarLite`` from its escape layer's decision (or its guard's hold): the next cell is
         decided for this robot (its own D* Lite plan and AUVs are not used this step)."""
         self._w, self._h = scenario.width, scenario.height
-        self._unknown = int(np.count_nonzero(self.belief == UNKNOWN))
+        self._unknown = start.unknown
         """Cells of the belief still unknown: none (a fully known map) makes sensing free."""
         self._sensed_at: tuple[Cell, int] | None = None
         """Where and with what radius the robot last sensed: its window holds no unknown cell since."""
