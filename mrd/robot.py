@@ -18,21 +18,40 @@ from mrd.moves import Heading, SmallestTurn, TieBreak, direction_of, snap_headin
 from mrd.planner import ACTIVE, AT_GOAL, RobotStatus
 from mrd.scenario import TRUTH_HIDDEN, RobotSpec, Scenario
 
+_OBSTACLE = int(OBSTACLE)
+"""``CellState.OBSTACLE`` as a plain int, for the per-cell lookups of the step loop."""
+
+
+class StartKnowledge:
+    """What every robot of a scenario knows at the start (``Scenario.initial_belief``), its blocked mask
+    and its count of unknown cells: computed once per planner, each robot copies the belief."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.belief: npt.NDArray[np.uint8] = scenario.initial_belief().states
+        self.blocked: npt.NDArray[np.bool_] = self.belief == OBSTACLE
+        self.unknown = int(np.count_nonzero(self.belief == UNKNOWN))
+
 
 class RobotAgent:
-    def __init__(self, index: int, spec: RobotSpec, scenario: Scenario, tie_break: TieBreak | None = None):
+    def __init__(
+        self, index: int, spec: RobotSpec, scenario: Scenario, tie_break: TieBreak | None = None,
+        start: StartKnowledge | None = None,
+    ) -> None:  # fmt: skip
+        start = start or StartKnowledge(scenario)
         self.index = index
         self.id = spec.id
         self.start = spec.start
         self.goal = spec.goal
         self.pos: Cell = spec.start
         self.heading: Heading = snap_heading(spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1])
-        self.belief: npt.NDArray[np.uint8] = scenario.initial_belief().states.copy()
+        self.belief: npt.NDArray[np.uint8] = start.belief.copy()
         self.dstar: DStarLite = make_dstar(
-            self.belief == OBSTACLE, spec.start, spec.goal, scenario.model, tie_break or SmallestTurn()
+            start.blocked, spec.start, spec.goal, scenario.model, tie_break or SmallestTurn()
         )
         self.dstar.compute_shortest_path()  # lines 58-59 of Fig. 40: the initial plan, before any sensing
         self.temp: dict[Cell, AuvCell] = {}
+        self.temp_changes = 0
+        """Counts the changes of ``temp`` (part of a parked robot's record key, ``finish_step``)."""
         self.status: RobotStatus = AT_GOAL if spec.start == spec.goal else ACTIVE
         self.keep_plans = False
         """Set by the MR-D* Lite planners: ``keep`` is tracked (docs/decisions.md, plans kept among ties)."""
@@ -45,7 +64,7 @@ class RobotAgent:
         """Set by ``MRDStarLite`` from its escape layer's decision (or its guard's hold): the next cell is
         decided for this robot (its own D* Lite plan and AUVs are not used this step)."""
         self._w, self._h = scenario.width, scenario.height
-        self._unknown = int(np.count_nonzero(self.belief == UNKNOWN))
+        self._unknown = start.unknown
         """Cells of the belief still unknown: none (a fully known map) makes sensing free."""
         self._sensed_at: tuple[Cell, int] | None = None
         """Where and with what radius the robot last sensed: its window holds no unknown cell since."""
@@ -78,9 +97,13 @@ class RobotAgent:
     # ---- temporary blocks (AUVs) ---------------------------------------------------------------
     def clear_temp(self) -> None:
         """Line 30 of Fig. 40: all AUVs set for this robot before are cleared."""
-        for c in self.temp:
-            self.dstar.set_blocked(c, bool(self.belief[c[1], c[0]] == OBSTACLE))
+        if not self.temp:
+            return
+        belief, set_blocked = self.belief, self.dstar.set_blocked
+        for x, y in self.temp:
+            set_blocked((x, y), belief.item(y, x) == _OBSTACLE)
         self.temp.clear()
+        self.temp_changes += 1
 
     def add_temp(self, cells: tuple[Cell, ...], template: str, source: int) -> tuple[Cell, ...]:
         """Block cells for this robot; its own cell and off-map cells are skipped. Returns those added."""
@@ -90,6 +113,7 @@ class RobotAgent:
                 continue
             if c not in self.temp:
                 self.temp[c] = AuvCell(c, template, source)
+                self.temp_changes += 1
                 self.dstar.set_blocked(c, True)
             added.append(c)
         return tuple(added)
