@@ -15,9 +15,17 @@ stuck; it is plain and self-contained so that it can be tested on its own and la
   *constraint tree* eventually enumerates every successor, so the search is complete: given enough
   budget it finds a plan whenever one exists.
 
-Tie-breaks (deterministic, no random state): candidate cells by (distance to goal, staying before
-moving, direction order N, NE, E, SE, S, SW, W, NW); robots by PIBT's dynamic priority (higher first,
-see ``_node``), then index.
+* PIBT has LaCAM2's *swap* operation (Okumura, LaCAM3's ``swap_possible_and_required``): a robot whose
+  best move is into a robot it must pass in a corridor with no room to let it by backs out instead
+  (its candidates reversed) and pulls that robot into the cell it leaves; without it, PIBT cannot pass
+  two robots in a 1-wide door and LaCAM must enumerate constraints for it.
+
+Tie-breaks (deterministic, no random state): candidate cells by (distance to goal, a cell that is not
+another robot's goal before one that is, staying before moving, direction order N, NE, E, SE, S, SW, W,
+NW); robots by PIBT's dynamic priority (higher first, see ``_node``), then index. The second key keeps a
+robot pushed off its goal from stepping into the dead end that is another robot's goal (room-32-32-4
+with 200 agents: the all-robot LaCAM failed within 400,000 iterations from where MR-D* Lite had stalled,
+two such pairs oscillating; with it, 180 iterations).
 """
 
 from __future__ import annotations
@@ -200,6 +208,9 @@ class JointPlanner:
         self._cands: dict[tuple[int, int], list[int]] = {}
         self.iterations = 0
         """Iterations used by the last ``plan``."""
+        self.swap = True
+        self._goal_cells = frozenset(self.goals)
+        """PIBT with LaCAM2's swap operation (see ``_swap_mate``)."""
 
     def _candidates(self, i: int, u: int) -> list[int]:
         """Robot i's moves from u, best first: fixed for the whole search, so computed once."""
@@ -207,8 +218,11 @@ class JointPlanner:
         cands = self._cands.get(key)
         if cands is None:
             di = self.dist[i]
-            # sorted() is stable: among equal distances, staying (first) then direction order
-            cands = sorted([u, *self.graph.neighbours[u]], key=lambda v: di[v])
+            mine = self.goals[i]
+            goals = self._goal_cells
+            # sorted() is stable: among equal distances, cells that are no other robot's goal, then
+            # staying (first) and direction order
+            cands = sorted([u, *self.graph.neighbours[u]], key=lambda v: (di[v], v != mine and v in goals))
             self._cands[key] = cands
         return cands
 
@@ -320,6 +334,68 @@ class JointPlanner:
             n = n.parent
         return out[::-1]
 
+    # ---- PIBT's swap (Okumura, LaCAM2 / LaCAM3: ``swap_possible_and_required``) -------------------
+    def _swap_mate(self, i: int, u: int, cands: list[int]) -> int:
+        """The robot i should swap with by backing out and pulling it (nil if none): i's best move is
+        into a robot whose way to pass is a corridor too narrow to let them by each other."""
+        best = cands[0]
+        if best == u:
+            return self.nil
+        now = self._now
+        j = now[best]
+        if j != self.nil and j != i and self._swap_required(i, j, u, best) and self._swap_possible(best, u):
+            return j
+        for w in self.graph.neighbours[u]:
+            k = now[w]
+            if k == self.nil or k == i or w == best:
+                continue
+            if self._swap_required(k, i, u, best) and self._swap_possible(best, u):
+                return k
+        return self.nil
+
+    def _pull_options(self, puller: int, pusher: int) -> tuple[int, int]:
+        """(cells the robot at ``puller`` could be pulled to, other than ``pusher`` and dead ends held by
+        a robot at its goal; the last such cell)."""
+        n, last = 0, self.nil
+        nbrs, now, goals = self.graph.neighbours, self._now, self.goals
+        for w in nbrs[puller]:
+            a = now[w]
+            if w == pusher or (len(nbrs[w]) == 1 and a != self.nil and goals[a] == w):
+                continue
+            n += 1
+            last = w
+        return n, last
+
+    def _swap_required(self, pusher: int, puller: int, v_pusher: int, v_puller: int) -> bool:
+        """Must the two swap: along the corridor ahead, is there no place to let the pusher by?"""
+        d_push, d_pull = self.dist[pusher], self.dist[puller]
+        for _ in range(self.graph.width * self.graph.height):
+            if not d_push[v_puller] < d_push[v_pusher]:
+                break
+            n, nxt = self._pull_options(v_puller, v_pusher)
+            if n >= 2:
+                return False  # room to pass
+            if n <= 0:
+                break
+            v_pusher, v_puller = v_puller, nxt
+        return d_pull[v_pusher] < d_pull[v_puller] and (
+            d_push[v_pusher] == 0 or d_push[v_puller] < d_push[v_pusher]
+        )
+
+    def _swap_possible(self, v_pusher: int, v_puller: int) -> bool:
+        """Is there a cell to back into, somewhere behind, where the two can pass?"""
+        origin = v_pusher
+        for _ in range(self.graph.width * self.graph.height):
+            if v_puller == origin:
+                return False
+            n, nxt = self._pull_options(v_puller, v_pusher)
+            if n >= 2:
+                return True
+            if n <= 0:
+                return False
+            v_pusher, v_puller = v_puller, nxt
+        return False
+
     # ---- successor generation (PIBT under constraints) -----------------------------------------
     def _successor(self, node: _Node, c: _Constraint) -> Config | None:
         q_from = node.config
@@ -362,7 +438,11 @@ class JointPlanner:
 
     def _pibt(self, i: int, q_from: Config, q_to: list[int]) -> bool:
         u = q_from[i]
-        for v in self._candidates(i, u):
+        cands = self._candidates(i, u)
+        mate = self._swap_mate(i, u, cands) if self.swap else self.nil
+        if mate != self.nil:
+            cands = cands[::-1]  # back out first, pulling the mate after (LaCAM2's swap)
+        for k, v in enumerate(cands):
             if not self._legal(i, u, v, q_from, q_to):
                 continue
             q_to[i] = v
@@ -373,6 +453,12 @@ class JointPlanner:
                 self._next[v] = j
                 q_to[i] = self.nil
                 continue
+            if (
+                k == 0 and mate != self.nil and q_to[mate] == self.nil
+                and self._legal(mate, q_from[mate], u, q_from, q_to)
+            ):  # fmt: skip
+                q_to[mate] = u  # the mate follows into the cell i leaves
+                self._next[u] = mate
             return True
         # not even staying is possible (u was taken by the robot that pushed i, or by a constraint)
         q_to[i] = u
