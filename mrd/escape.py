@@ -52,10 +52,12 @@ from mrd.planner import ACTIVE, STOPPED, RobotStatus
 from mrd.scenario import Scenario
 from mrd.validate import step_collisions
 
-STEP_BUDGET = 400_000
-"""LaCAM iterations one step may spend on escape searches in all (every group tried, refinement
-included), whatever the backoff: the time of a step is bounded. A search it stops is reported as
-``budget``, not as a missing plan."""
+STEP_BUDGET = 4_000_000
+"""Robot-iterations one step may spend on escape searches in all (every group tried, refinement
+included), whatever the backoff: the time of a step is bounded. A LaCAM iteration builds one
+configuration, which costs in proportion to the group's size, so it counts as
+``max(group size, mrd.escape_groups.MIN_ITERATION_COST)`` robot-iterations (400,000 iterations for a
+group of up to 10, 20,000 for 200). A search it stops is reported as ``budget``, not as a missing plan."""
 _EPS = 1e-9
 
 
@@ -76,7 +78,7 @@ class EscapeLayer(EscapeSearch):
         self.escapes: list[Escape] = []
         """The running escapes, oldest first: disjoint groups whose plans do not collide."""
         self._left = self._budget = STEP_BUDGET
-        """Iterations left to this step's escape searches."""
+        """Robot-iterations left to this step's escape searches."""
         self._components = None
         self._discovered = {}
         """Cells the groups' robots discovered this step (they sense as they move)."""

@@ -47,6 +47,9 @@ SEQUENTIAL_ABOVE = 1.5
 (``mrd.escape_plans.sequential_plan``); the shorter plan is kept."""
 SEQUENTIAL_WORK = 2_000_000
 """Cells the sequential planner's breadth-first searches may expand."""
+MIN_ITERATION_COST = 10
+"""Robot-iterations a LaCAM iteration of a group of at most this many robots counts for in the step's
+budget (``mrd.escape.STEP_BUDGET``); a larger group's iteration counts for its size."""
 
 
 @dataclass
@@ -87,7 +90,7 @@ class EscapeSearch:
     _status: list[RobotStatus]
     _left: int
     _budget: int
-    """The step's iteration budget (``mrd.escape.STEP_BUDGET``), for messages."""
+    """The step's budget in robot-iterations (``mrd.escape.STEP_BUDGET``), for messages."""
     _components: np.ndarray | None
     _discovered: dict[int, tuple[Cell, ...]]
 
@@ -220,7 +223,9 @@ class EscapeSearch:
             full = group == movable
             members = tuple(sorted(group))
             if self._left <= 0:
-                raise JointPlanFailed(f"no joint plan within the step's {self._budget} iterations", "budget")
+                raise JointPlanFailed(
+                    f"no joint plan within the step's {self._budget} robot-iterations", "budget"
+                )
             try:
                 return self._joint(members, (FULL_BUDGET if full else PARTIAL_BUDGET) * scale)
             except JointPlanFailed as exc:
@@ -244,8 +249,8 @@ class EscapeSearch:
     def _joint(self, group: tuple[int, ...], budget: int) -> Escape:
         """LaCAM's plan for ``group`` (shortened by LaCAM*'s continued search and ``refine``), or the
         sequential plan when LaCAM finds none or one far above the solo lower bound: the shorter of the
-        two (LaCAM's on a tie). Spends at most ``self._left`` iterations. Every robot outside the group
-        (those of other escapes too) is an obstacle where it stands."""
+        two (LaCAM's on a tie). Spends at most ``self._left`` robot-iterations. Every robot outside the
+        group (those of other escapes too) is an obstacle where it stands."""
         self._sense(group)
         occupied = np.zeros((self.scenario.height, self.scenario.width), dtype=bool)
         inside = set(group)
@@ -257,14 +262,16 @@ class EscapeSearch:
         starts = tuple(self._id(pos[i]) for i in group)
         goals = tuple(self._id(self._v.goal[i]) for i in group)
         planner = JointPlanner(graph, starts, goals)
-        budget = min(budget, self._left)
+        cost = max(len(group), MIN_ITERATION_COST)  # robot-iterations per iteration
+        affordable = self._left // cost
+        budget = min(budget, affordable)
         failure: JointPlanFailed | None = None
         best: list[Config] | None = None
         try:
-            best = planner.plan(budget, min(REFINE_BUDGET, self._left - budget))
+            best = planner.plan(budget, min(REFINE_BUDGET, affordable - budget))
         except JointPlanFailed as exc:
             failure = exc
-        self._left -= planner.iterations
+        self._left -= planner.iterations * cost
         if failure is not None and failure.kind != "budget":
             raise failure  # no plan exists (with the outsiders where they stand): nor a sequential one
         solo = lower_bound(planner.dist, starts)
