@@ -264,11 +264,12 @@ class EscapeSearch:
         planner = JointPlanner(graph, starts, goals)
         cost = max(len(group), MIN_ITERATION_COST)  # robot-iterations per iteration
         affordable = self._left // cost
-        budget = min(budget, affordable)
+        refine_budget = min(REFINE_BUDGET, affordable // 4)  # kept for LaCAM* after the first plan
+        budget = min(budget, affordable - refine_budget)
         failure: JointPlanFailed | None = None
         best: list[Config] | None = None
         try:
-            best = planner.plan(budget, min(REFINE_BUDGET, affordable - budget))
+            best = planner.plan(budget, refine_budget)
         except JointPlanFailed as exc:
             failure = exc
         self._left -= planner.iterations * cost
