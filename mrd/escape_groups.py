@@ -47,6 +47,10 @@ SEQUENTIAL_ABOVE = 1.5
 (``mrd.escape_plans.sequential_plan``); the shorter plan is kept."""
 SEQUENTIAL_WORK = 2_000_000
 """Cells the sequential planner's breadth-first searches may expand."""
+SEQUENTIAL_GROUP = 32
+"""A LaCAM plan above ``SEQUENTIAL_ABOVE`` times its bound is also planned one robot at a time only for
+groups of at most this many robots (a larger group tries it only when LaCAM finds no plan): one robot at
+a time is for a few robots in corridors; for 200 on room-32-32-4 it found nothing, at 2 s of CPU."""
 MIN_ITERATION_COST = 10
 """Robot-iterations a LaCAM iteration of a group of at most this many robots counts for in the step's
 budget (``mrd.escape.STEP_BUDGET``); a larger group's iteration counts for its size."""
@@ -279,7 +283,8 @@ class EscapeSearch:
         method = "lacam"
         if best is not None:
             best = refine(best, graph.width)
-        if best is None or len(best) - 1 > SEQUENTIAL_ABOVE * solo:
+        long = best is not None and len(best) - 1 > SEQUENTIAL_ABOVE * solo and len(group) <= SEQUENTIAL_GROUP
+        if best is None or long:
             seq = sequential_plan(graph, starts, goals, max(4 * solo, 64) * len(group), SEQUENTIAL_WORK)
             if seq is not None:
                 seq = refine(seq, graph.width)
