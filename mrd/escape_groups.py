@@ -47,6 +47,13 @@ SEQUENTIAL_ABOVE = 1.5
 (``mrd.escape_plans.sequential_plan``); the shorter plan is kept."""
 SEQUENTIAL_WORK = 2_000_000
 """Cells the sequential planner's breadth-first searches may expand."""
+SEQUENTIAL_GROUP = 32
+"""A LaCAM plan above ``SEQUENTIAL_ABOVE`` times its bound is also planned one robot at a time only for
+groups of at most this many robots (a larger group tries it only when LaCAM finds no plan): one robot at
+a time is for a few robots in corridors; for 200 on room-32-32-4 it found nothing, at 2 s of CPU."""
+MIN_ITERATION_COST = 10
+"""Robot-iterations a LaCAM iteration of a group of at most this many robots counts for in the step's
+budget (``mrd.escape.STEP_BUDGET``); a larger group's iteration counts for its size."""
 
 
 @dataclass
@@ -87,7 +94,7 @@ class EscapeSearch:
     _status: list[RobotStatus]
     _left: int
     _budget: int
-    """The step's iteration budget (``mrd.escape.STEP_BUDGET``), for messages."""
+    """The step's budget in robot-iterations (``mrd.escape.STEP_BUDGET``), for messages."""
     _components: np.ndarray | None
     _discovered: dict[int, tuple[Cell, ...]]
 
@@ -220,7 +227,9 @@ class EscapeSearch:
             full = group == movable
             members = tuple(sorted(group))
             if self._left <= 0:
-                raise JointPlanFailed(f"no joint plan within the step's {self._budget} iterations", "budget")
+                raise JointPlanFailed(
+                    f"no joint plan within the step's {self._budget} robot-iterations", "budget"
+                )
             try:
                 return self._joint(members, (FULL_BUDGET if full else PARTIAL_BUDGET) * scale)
             except JointPlanFailed as exc:
@@ -244,8 +253,8 @@ class EscapeSearch:
     def _joint(self, group: tuple[int, ...], budget: int) -> Escape:
         """LaCAM's plan for ``group`` (shortened by LaCAM*'s continued search and ``refine``), or the
         sequential plan when LaCAM finds none or one far above the solo lower bound: the shorter of the
-        two (LaCAM's on a tie). Spends at most ``self._left`` iterations. Every robot outside the group
-        (those of other escapes too) is an obstacle where it stands."""
+        two (LaCAM's on a tie). Spends at most ``self._left`` robot-iterations. Every robot outside the
+        group (those of other escapes too) is an obstacle where it stands."""
         self._sense(group)
         occupied = np.zeros((self.scenario.height, self.scenario.width), dtype=bool)
         inside = set(group)
@@ -257,21 +266,25 @@ class EscapeSearch:
         starts = tuple(self._id(pos[i]) for i in group)
         goals = tuple(self._id(self._v.goal[i]) for i in group)
         planner = JointPlanner(graph, starts, goals)
-        budget = min(budget, self._left)
+        cost = max(len(group), MIN_ITERATION_COST)  # robot-iterations per iteration
+        affordable = self._left // cost
+        refine_budget = min(REFINE_BUDGET, affordable // 4)  # kept for LaCAM* after the first plan
+        budget = min(budget, affordable - refine_budget)
         failure: JointPlanFailed | None = None
         best: list[Config] | None = None
         try:
-            best = planner.plan(budget, min(REFINE_BUDGET, self._left - budget))
+            best = planner.plan(budget, refine_budget)
         except JointPlanFailed as exc:
             failure = exc
-        self._left -= planner.iterations
+        self._left -= planner.iterations * cost
         if failure is not None and failure.kind != "budget":
             raise failure  # no plan exists (with the outsiders where they stand): nor a sequential one
         solo = lower_bound(planner.dist, starts)
         method = "lacam"
         if best is not None:
             best = refine(best, graph.width)
-        if best is None or len(best) - 1 > SEQUENTIAL_ABOVE * solo:
+        long = best is not None and len(best) - 1 > SEQUENTIAL_ABOVE * solo and len(group) <= SEQUENTIAL_GROUP
+        if best is None or long:
             seq = sequential_plan(graph, starts, goals, max(4 * solo, 64) * len(group), SEQUENTIAL_WORK)
             if seq is not None:
                 seq = refine(seq, graph.width)
