@@ -8,6 +8,7 @@ they cannot drift apart."""
 
 from __future__ import annotations
 
+from mrd import schema_viewer as viewer
 from mrd.schema_types import (
     BOOL,
     CLASS_ID,
@@ -23,12 +24,6 @@ from mrd.schema_types import (
     Property,
     comp,
     plain,
-)
-from mrd.schema_viewer import (
-    ESCAPING_ENTITY,
-    EXPANSIONS_AGGREGATE_ENTITY,
-    MARKER_LABELS_ENTITY,
-    REPLAN_AGGREGATE_ENTITY,
 )
 from mrd.settings import RECORDING_DETAILS
 
@@ -156,6 +151,8 @@ MAP_ENTITY = Entity(
         comp("SegmentationImage:buffer", "ImageBuffer", RERUN, static=True, column="maps"),
         comp("SegmentationImage:format", "ImageFormat", RERUN, static=True, column="maps"),
         comp("SegmentationImage:draw_order", "DrawOrder", F32, "-10", static=True),
+        comp("SegmentationImage:opacity", "Opacity", F32, "1 (Rerun's default beside another image: 0.5)",
+             static=True),
     ),
     static_note="ground truth `[y, x]`, uint8 class ids: **0 free, 1 obstacle known in advance, 2 obstacle "
     "hidden until sensed** (`RunStart.truth`). Width = map width, height = map height; pixel `(x, y)` covers "
@@ -302,7 +299,7 @@ AUV_ENTITY = Entity(
     (
         *_BOXES[:1],
         comp("Boxes2D:half_sizes", "HalfSize2D", VEC2, "0.5, 0.5"),
-        comp("Boxes2D:colors", "Color", COLOR, "robot colour"),
+        comp("Boxes2D:colors", "Color", COLOR, "robot colour (outlines; the fill: `/world/auv_fill`)"),
         plain("x", INT, None, "per instance: the cell"),
         plain("y", INT),
         plain("template", STR, None, "`AUVT1`, `AUVT2`, `AUVT3`, `cell`; `robot` for the naive planner's "
@@ -411,10 +408,10 @@ RHS_ENTITY = _field("rhs")
 
 ENTITIES: tuple[Entity, ...] = (
     WORLD_ENTITY, MAP_ENTITY, GOALS_ENTITY, LEGEND_ENTITY, POSITIONS_ENTITY, DISC_ENTITY, MOVE_ENTITY,
-    MARKERS_ENTITY, MARKER_LABELS_ENTITY, ESCAPING_ENTITY, SENSING_ENTITY, LABELS_ENTITY, TRAILS_ENTITY,
-    SENSED_ENTITY, PATH_ENTITY, AUV_ENTITY, BELIEF_ENTITY, DSTAR_ENTITY, EXPANSIONS_ENTITY, REPLAN_ENTITY,
-    EXPANSIONS_AGGREGATE_ENTITY, REPLAN_AGGREGATE_ENTITY, CONFLICTS_ENTITY, ESCAPES_ENTITY, LOG_ENTITY,
-    G_ENTITY, RHS_ENTITY,
+    MARKERS_ENTITY, viewer.MARKER_LABELS_ENTITY, viewer.ESCAPING_ENTITY, SENSING_ENTITY, LABELS_ENTITY,
+    TRAILS_ENTITY, SENSED_ENTITY, PATH_ENTITY, AUV_ENTITY, viewer.AUV_FILL_ENTITY, BELIEF_ENTITY,
+    DSTAR_ENTITY, EXPANSIONS_ENTITY, REPLAN_ENTITY, viewer.EXPANSIONS_AGGREGATE_ENTITY,
+    viewer.REPLAN_AGGREGATE_ENTITY, CONFLICTS_ENTITY, ESCAPES_ENTITY, LOG_ENTITY, G_ENTITY, RHS_ENTITY,
 )  # fmt: skip
 """Every entity of a schema-3 recording but the properties, in the docs' order (at scale: schema_viewer)."""
 

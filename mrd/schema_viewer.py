@@ -4,7 +4,7 @@ analysis reads none of them. Kept apart from ``mrd.schema`` (which lists them in
 
 from __future__ import annotations
 
-from mrd.schema_types import BOOL, COLOR, F32, FLOAT, STR, VEC2, Entity, comp
+from mrd.schema_types import BOOL, COLOR, F32, FLOAT, RERUN, STR, VEC2, Entity, comp
 
 _EVERY = ("summary", "standard", "full")
 _STANDARD = ("standard", "full")
@@ -13,6 +13,9 @@ MARKER_LABELS = "/world/marker_labels"
 """The markers' labels in white, one per marked cell (optional entity, viewer only)."""
 ESCAPING = "/world/escaping"
 """Robots that follow an escape plan, at every step until it ends (optional entity, viewer only)."""
+AUV_FILL = "/world/auv_fill"
+"""Every robot's AUVs as translucent filled squares, one image at map resolution (optional entity, viewer
+only; the cells themselves are ``/robots/<id>/auv``)."""
 AGGREGATES = "/aggregates"
 """Per-step aggregates over all robots of the per-robot series (``/aggregates/<metric>``), for runs of
 more than 16 robots, where one line per robot is unreadable (optional entity, viewer only)."""
@@ -49,6 +52,25 @@ ESCAPING_ENTITY = Entity(
     "a row at every step with robots under an escape plan (from the plan's `start` to the step before "
     "its `done` or `failed`; a `replan` adds its group), and an empty row at the step after (recomputable "
     "from `/events/escapes`; viewer only)",
+)
+AUV_FILL_ENTITY = Entity(
+    AUV_FILL,
+    _STANDARD,
+    (
+        comp("AnnotationContext:context", "AnnotationContext", RERUN, "class 0: none (transparent); `i + 1`: "
+             "an AUV of robot `i` only, labelled `AUV of <id>`, its colour at alpha 150; `N + 1`: `AUV of "
+             "several robots`, grey", static=True),
+        comp("SegmentationImage:format", "ImageFormat", RERUN, "the map's width x height; uint8 class ids, "
+             "uint16 beyond 254 robots", static=True),
+        comp("SegmentationImage:opacity", "Opacity", F32, "1 (the classes' alpha)", static=True),
+        comp("SegmentationImage:draw_order", "DrawOrder", F32, "-5: above the map, below everything else",
+             static=True),
+        comp("SegmentationImage:buffer", "ImageBuffer", RERUN, "`[y, x]` class ids of the step's AUVs (all "
+             "robots' `/robots/<id>/auv` instances)"),
+    ),
+    "a row at each step `0..T` where the image differs from the previous row (none before the first AUV; "
+    "row `T` has no AUVs), so a step without a row keeps the last image; viewer only (recomputable from "
+    "`/robots/<id>/auv`)",
 )
 
 

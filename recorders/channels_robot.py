@@ -32,6 +32,7 @@ from .arrow_columns import (
 )
 from .blueprint import LEGEND_ROBOTS
 from .channels import Rows, RunInfo, comp
+from .channels_fill import AuvFill
 from .channels_scale import add_aggregates
 
 FIELD_FLUSH_BYTES = 32 * 2**20
@@ -198,8 +199,9 @@ class Paths:
 
 
 class Auvs:
-    """``/robots/<id>/auv``: each robot's AUVs (boxes, and per instance the cell, template and source
-    robot) at steps ``0..T``; 0 instances when it has none, and an empty row at ``T``."""
+    """``/robots/<id>/auv``: each robot's AUVs (outlined boxes, and per instance the cell, template and
+    source robot) at steps ``0..T``; 0 instances when it has none, and an empty row at ``T``. The filled
+    squares of all robots, ``/world/auv_fill``, are its rows too (``channels_fill``)."""
 
     entity = schema.AUV_ENTITY
 
@@ -209,10 +211,12 @@ class Auvs:
         self.counts: list[list[int]] = [[] for _ in range(info.n)]
         # per robot: x, y, template, source of each AUV
         self.cells: list[list[list[Any]]] = [[[], [], [], []] for _ in range(info.n)]
+        self.fill = AuvFill(info)
 
     def add(self, step: int, record: StepRecord) -> None:
         self.steps.append(step)
         ids = self.info.ids
+        fill: tuple[list[int], list[int], list[int]] = ([], [], [])  # this step's robot, x, y of each AUV
         for rs in record.robots:
             self.counts[rs.robot].append(len(rs.auvs))
             xs, ys, templates, sources = self.cells[rs.robot]
@@ -221,11 +225,16 @@ class Auvs:
                 ys.append(a.cell[1])
                 templates.append(a.template)
                 sources.append(ids[a.source])
+                fill[0].append(rs.robot)
+                fill[1].append(a.cell[0])
+                fill[2].append(a.cell[1])
+        self.fill.row(step, *fill)
 
     def end(self, end: RunEnd) -> None:
         self.steps.append(end.steps)
         for counts in self.counts:
             counts.append(0)
+        self.fill.row(end.steps, [], [], [])
 
     def columns(self) -> list[Columns]:
         info, e = self.info, self.entity
@@ -247,7 +256,7 @@ class Auvs:
         self.steps = []
         self.counts = [[] for _ in range(info.n)]
         self.cells = [[[], [], [], []] for _ in range(info.n)]
-        return [cols]
+        return [cols, *self.fill.columns()]
 
 
 class Beliefs:

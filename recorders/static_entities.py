@@ -17,6 +17,7 @@ from mrd.palette import robot_rgb
 from .arrow_columns import Columns, centres, strs
 from .blueprint import LEGEND_ROBOTS
 from .channels import RunInfo, comp
+from .channels_fill import log_static as log_auv_fill
 from .style import AGGREGATE_COLORS, ESCAPE_COLOR, LABEL_ROBOTS, LEGEND_TEXT, MAP_CLASSES
 
 
@@ -54,6 +55,7 @@ def log_static(rec: rr.RecordingStream, info: RunInfo, start: RunStart) -> None:
         )
         rec.log(schema.POSITIONS_ENTITY.path, batch, static=True)
         return
+    log_auv_fill(rec, info)
     _per_robot(info).send(rec)
 
 
@@ -76,7 +78,9 @@ def _log_map(rec: rr.RecordingStream, start: RunStart) -> None:
     classes = [rr.AnnotationInfo(id=c, label=lab, color=rgb) for c, lab, rgb in MAP_CLASSES]
     path = schema.MAP_ENTITY.path
     rec.log(path, rr.AnnotationContext(classes), static=True)
-    image = rr.SegmentationImage(np.ascontiguousarray(start.truth, dtype=np.uint8), draw_order=-10.0)
+    # opaque: Rerun's default opacity is 0.5 beside another image (the AUV fill)
+    truth = np.ascontiguousarray(start.truth, dtype=np.uint8)
+    image = rr.SegmentationImage(truth, opacity=1.0, draw_order=-10.0)
     rec.log(path, image, static=True)
 
 

@@ -26,7 +26,12 @@ LABEL_ROBOTS = 16
 """Robot labels are drawn on the map up to this many robots; beyond, they show on hover only (50 labels
 on 2-pixel discs hide the map)."""
 AUV_ALPHA = 220
-"""An AUV's colour alpha (as before issue 21): the 0.47 viewer does not blend lines (box outlines)."""
+"""An AUV's outline alpha (as before issue 21): the 0.47 viewer does not blend lines (box outlines)."""
+AUV_FILL_ALPHA = 150
+"""An AUV's fill (``/world/auv_fill``): the robot's colour over the map, translucent enough to show the
+cell beneath (free or hidden obstacle)."""
+AUV_SEVERAL_COLOR = (90, 90, 100, 150)
+"""The fill of a cell that is an AUV of two or more robots (each robot's outline still shows on it)."""
 SENSING_ALPHA = 70
 SENSING_LINE_RADIUS = 0.02
 """A sensing window's line: thinner than a planned path's (radius 0.05)."""
@@ -39,8 +44,9 @@ black outlines are the cells sensed so far.
 **Robots**: a disc in the robot's colour (R1 red, R2 green, R3 blue, R4 orange, then 60 more), its
 heading arrow, its goal as a small dot, its planned path as a line.
 
-**AUVs**: squares outlined in a robot's colour are cells blocked *for that robot* this step (artificial
-untraversable vertices, docs/auv-templates.md).
+**AUVs**: translucent squares filled and outlined in a robot's colour are cells blocked *for that robot*
+this step (artificial untraversable vertices, docs/auv-templates.md); a grey fill is a cell blocked for
+several robots (hover it; each one's outline is drawn).
 
 **Trails and windows**: a darker line behind a robot is where it was over its last steps; a hairline
 square in its colour is its sensing window (drawn up to 16 robots).

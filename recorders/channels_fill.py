@@ -1,0 +1,103 @@
+"""``/world/auv_fill`` (docs/recording-schema.md): every robot's AUVs as translucent filled squares in its
+colour, drawn as one segmentation image at map resolution above the map (issue 21: Rerun's ``Boxes2D``
+has no fill in 2D, and thick lines lost some robots' AUVs in the software renderer). A row only where the
+image changes. Part of the ``Auvs`` channel (it owns the cells), so the recorder's channel list is the
+same; ``log_static`` is called with the other static entities."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import rerun as rr
+
+from mrd import schema_viewer as viewer_schema
+from mrd.palette import robot_rgb
+
+from .arrow_columns import Columns
+from .channels import RunInfo, comp
+from .style import AUV_FILL_ALPHA, AUV_SEVERAL_COLOR
+
+FILL_DRAW_ORDER = -5.0
+
+
+def fill_dtype(n: int) -> type[np.unsignedinteger]:
+    """The class ids' type: ``N + 2`` classes (none, one per robot, several robots)."""
+    return np.uint8 if n + 1 <= 255 else np.uint16
+
+
+def fill_image(width: int, height: int, n: int, robots: npt.NDArray[np.int64], xs: npt.NDArray[np.int64],
+               ys: npt.NDArray[np.int64]) -> npt.NDArray[np.unsignedinteger]:  # fmt: skip
+    """The ``[y, x]`` class ids of one step's AUVs (``robots[k]`` has an AUV at ``(xs[k], ys[k])``): 0 where
+    none, ``i + 1`` where only robot ``i`` has one, ``n + 1`` where two or more robots have one."""
+    flat = ys * width + xs
+    lo = np.full(width * height, n + 1, dtype=np.int64)
+    hi = np.full(width * height, -1, dtype=np.int64)
+    np.minimum.at(lo, flat, robots)
+    np.maximum.at(hi, flat, robots)
+    classes = np.where(hi < 0, 0, np.where(lo == hi, lo + 1, n + 1))
+    return classes.astype(fill_dtype(n)).reshape(height, width)
+
+
+def log_static(rec: rr.RecordingStream, info: RunInfo) -> None:
+    """The classes (robot colours at ``AUV_FILL_ALPHA``), the image format, opacity and draw order."""
+    classes = [rr.AnnotationInfo(id=0, label="", color=(0, 0, 0, 0))]
+    classes += [
+        rr.AnnotationInfo(id=i + 1, label=f"AUV of {info.ids[i]}", color=(*robot_rgb(i), AUV_FILL_ALPHA))
+        for i in range(info.n)
+    ]
+    classes.append(rr.AnnotationInfo(id=info.n + 1, label="AUV of several robots", color=AUV_SEVERAL_COLOR))
+    path = viewer_schema.AUV_FILL_ENTITY.path
+    rec.log(path, rr.AnnotationContext(classes), static=True)
+    datatype = "U8" if fill_dtype(info.n) is np.uint8 else "U16"
+    fmt = rr.components.ImageFormat(width=info.width, height=info.height, channel_datatype=datatype)
+    rec.log(path, rr.SegmentationImage.from_fields(format=fmt, opacity=1.0, draw_order=FILL_DRAW_ORDER),
+            static=True)  # fmt: skip
+
+
+class AuvFill:
+    """Rows of ``/world/auv_fill``: ``row`` takes each step's AUVs; a row is kept where the image differs
+    from the previous one (the last image carries over flushes; before the first row, no AUVs)."""
+
+    entity = viewer_schema.AUV_FILL_ENTITY
+
+    def __init__(self, info: RunInfo) -> None:
+        self.info = info
+        self.last = fill_image(info.width, info.height, info.n, *(np.zeros(0, np.int64),) * 3).tobytes()
+        self.steps: list[int] = []
+        self.images: list[bytes] = []
+
+    def row(self, step: int, robots: Sequence[int], xs: Sequence[int], ys: Sequence[int]) -> None:
+        info = self.info
+        image = fill_image(info.width, info.height, info.n, np.asarray(robots, np.int64),
+                           np.asarray(xs, np.int64), np.asarray(ys, np.int64)).tobytes()  # fmt: skip
+        if image != self.last:
+            self.steps.append(step)
+            self.images.append(image)
+            self.last = image
+
+    def columns(self) -> list[Columns]:
+        if not self.steps:
+            return []
+        e, cols = self.entity, Columns(self.steps)
+        size = len(self.images[0])
+        offsets = pa.array(np.arange(0, size * (len(self.images) + 1), size, dtype=np.int32))
+        data = pa.array(np.frombuffer(b"".join(self.images), dtype=np.uint8), type=pa.uint8())
+        blobs = pa.ListArray.from_arrays(offsets, data, type=_blob_type())
+        # one blob per row (a plain column of a list type would be read as a batch of bytes)
+        cols.add(e.path, comp(e["SegmentationImage:buffer"]), blobs, cols.offsets([1] * len(self.images)))
+        self.steps, self.images = [], []
+        return [cols]
+
+
+@functools.cache
+def _blob_type() -> pa.DataType:
+    """Rerun's ``ImageBuffer`` Arrow type, read off a public ``rr.SegmentationImage``."""
+    image = rr.SegmentationImage(np.zeros((1, 1), np.uint8))
+    for batch in image.as_component_batches():
+        if batch.component_descriptor().component == "SegmentationImage:buffer":
+            return batch.as_arrow_array().type
+    raise TypeError("rr.SegmentationImage has no buffer component")  # a Rerun upgrade changed it
