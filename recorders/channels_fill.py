@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -52,7 +53,7 @@ def log_static(rec: rr.RecordingStream, info: RunInfo) -> None:
     classes.append(rr.AnnotationInfo(id=info.n + 1, label="AUV of several robots", color=AUV_SEVERAL_COLOR))
     path = viewer_schema.AUV_FILL_ENTITY.path
     rec.log(path, rr.AnnotationContext(classes), static=True)
-    datatype = "U8" if fill_dtype(info.n) is np.uint8 else "U16"
+    datatype: Literal["U8", "U16"] = "U8" if fill_dtype(info.n) is np.uint8 else "U16"
     fmt = rr.components.ImageFormat(width=info.width, height=info.height, channel_datatype=datatype)
     rec.log(path, rr.SegmentationImage.from_fields(format=fmt, opacity=1.0, draw_order=FILL_DRAW_ORDER),
             static=True)  # fmt: skip
