@@ -58,11 +58,11 @@ AUV_FILL_ENTITY = Entity(
     _STANDARD,
     (
         comp("AnnotationContext:context", "AnnotationContext", RERUN, "class 0: none (transparent); `i + 1`: "
-             "an AUV of robot `i` only, labelled `AUV of <id>`, its colour at alpha 150; `N + 1`: `AUV of "
+             "an AUV of robot `i` only, labelled `AUV of <id>`, its colour; `N + 1`: `AUV of "
              "several robots`, grey", static=True),
         comp("SegmentationImage:format", "ImageFormat", RERUN, "the map's width x height; uint8 class ids, "
              "uint16 beyond 254 robots", static=True),
-        comp("SegmentationImage:opacity", "Opacity", F32, "1 (the classes' alpha)", static=True),
+        comp("SegmentationImage:opacity", "Opacity", F32, "0.55", static=True),
         comp("SegmentationImage:draw_order", "DrawOrder", F32, "-5: above the map, below everything else",
              static=True),
         comp("SegmentationImage:buffer", "ImageBuffer", RERUN, "`[y, x]` class ids of the step's AUVs (all "

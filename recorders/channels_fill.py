@@ -20,7 +20,7 @@ from mrd.palette import robot_rgb
 
 from .arrow_columns import Columns
 from .channels import RunInfo, comp
-from .style import AUV_FILL_ALPHA, AUV_SEVERAL_COLOR
+from .style import AUV_FILL_OPACITY, AUV_SEVERAL_COLOR
 
 FILL_DRAW_ORDER = -5.0
 
@@ -44,10 +44,10 @@ def fill_image(width: int, height: int, n: int, robots: npt.NDArray[np.int64], x
 
 
 def log_static(rec: rr.RecordingStream, info: RunInfo) -> None:
-    """The classes (robot colours at ``AUV_FILL_ALPHA``), the image format, opacity and draw order."""
+    """The classes (robot colours), the image format, its opacity (``AUV_FILL_OPACITY``) and draw order."""
     classes = [rr.AnnotationInfo(id=0, label="", color=(0, 0, 0, 0))]
     classes += [
-        rr.AnnotationInfo(id=i + 1, label=f"AUV of {info.ids[i]}", color=(*robot_rgb(i), AUV_FILL_ALPHA))
+        rr.AnnotationInfo(id=i + 1, label=f"AUV of {info.ids[i]}", color=robot_rgb(i))
         for i in range(info.n)
     ]
     classes.append(rr.AnnotationInfo(id=info.n + 1, label="AUV of several robots", color=AUV_SEVERAL_COLOR))
@@ -55,8 +55,8 @@ def log_static(rec: rr.RecordingStream, info: RunInfo) -> None:
     rec.log(path, rr.AnnotationContext(classes), static=True)
     datatype: Literal["U8", "U16"] = "U8" if fill_dtype(info.n) is np.uint8 else "U16"
     fmt = rr.components.ImageFormat(width=info.width, height=info.height, channel_datatype=datatype)
-    rec.log(path, rr.SegmentationImage.from_fields(format=fmt, opacity=1.0, draw_order=FILL_DRAW_ORDER),
-            static=True)  # fmt: skip
+    image = rr.SegmentationImage.from_fields(format=fmt, opacity=AUV_FILL_OPACITY, draw_order=FILL_DRAW_ORDER)
+    rec.log(path, image, static=True)
 
 
 class AuvFill:

@@ -27,10 +27,11 @@ LABEL_ROBOTS = 16
 on 2-pixel discs hide the map)."""
 AUV_ALPHA = 220
 """An AUV's outline alpha (as before issue 21): the 0.47 viewer does not blend lines (box outlines)."""
-AUV_FILL_ALPHA = 150
+AUV_FILL_OPACITY = 0.55
 """An AUV's fill (``/world/auv_fill``): the robot's colour over the map, translucent enough to show the
-cell beneath (free or hidden obstacle)."""
-AUV_SEVERAL_COLOR = (90, 90, 100, 150)
+cell beneath (free or hidden obstacle). The image's opacity, not the classes' alpha: the 0.47 viewer
+applies a class colour's alpha twice (a darkened, muddy fill)."""
+AUV_SEVERAL_COLOR = (90, 90, 100)
 """The fill of a cell that is an AUV of two or more robots (each robot's outline still shows on it)."""
 SENSING_ALPHA = 70
 SENSING_LINE_RADIUS = 0.02
