@@ -59,6 +59,10 @@ class LogRecorder:
         self.width, self.height = int(width), int(height)
         self.escaping: set[int] = set()
         self.escape_marked = self.marked = False
+        self.fill = np.zeros((height, width), np.uint8)  # the AUV fill image in force (none before a row)
+        if self.detail != "summary":
+            fmt = rr.components.ImageFormat(width=int(width), height=int(height), channel_datatype="U8")
+            self.rec.log("/world/auv_fill", rr.SegmentationImage.from_fields(format=fmt), static=True)
         self.why_still = [""] * len(self.ids)
 
     def step(self, record: StepRecord) -> None:
@@ -135,6 +139,7 @@ class LogRecorder:
             half = [[0.4, 0.4]] * len(cells)
             rec.log("/world/escaping", rr.Boxes2D(centers=_centres(cells), half_sizes=half))
         self.escape_marked = bool(self.escaping)
+        self._auv_fill({a.cell: set() for rs in robots for a in rs.auvs}, robots)
         texts: dict[int, list[str]] = {}
         for e in record.escapes:
             if e.action in ("start", "replan", "guard"):
@@ -146,6 +151,19 @@ class LogRecorder:
             shown = sorted(texts.items()) if n <= 16 else []
             self._labels([(robots[r].position, t) for r, t in shown])
         self.marked = bool(texts)
+
+    def _auv_fill(self, cells: dict[tuple[int, int], set[int]], robots: list[RobotStep]) -> None:
+        """``/world/auv_fill``: class 0 no AUV, ``i + 1`` an AUV of robot i alone, ``N + 1`` of several
+        robots; a row (the image's buffer) only when the image changes."""
+        for rs in robots:
+            for a in rs.auvs:
+                cells[a.cell].add(rs.robot)
+        image = np.zeros_like(self.fill)
+        for (x, y), owners in cells.items():
+            image[y, x] = min(owners) + 1 if len(owners) == 1 else len(robots) + 1
+        if not np.array_equal(image, self.fill):
+            self.rec.log("/world/auv_fill", rr.SegmentationImage.from_fields(buffer=image.tobytes()))
+            self.fill = image
 
     def _labels(self, marks: list[tuple[tuple[int, int], list[str]]]) -> None:
         w, h = self.width, self.height
@@ -159,6 +177,8 @@ class LogRecorder:
     def end(self, end: RunEnd) -> None:
         self.rec.set_time("step", sequence=end.steps)
         self.rec.log("/positions", rr.Points2D(_centres(list(end.final_positions))))
+        if self.detail != "summary":
+            self._auv_fill({}, [])
         if self.escape_marked:
             self.rec.log("/world/escaping", rr.Boxes2D(centers=np.zeros((0, 2), np.float32), half_sizes=[]))
         left = [i for i, ok in enumerate(end.reached) if not ok]

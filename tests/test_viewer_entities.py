@@ -27,7 +27,8 @@ from tests.test_recording import entity_paths, rows
 
 CASES = [("paper/demo", "standard"), ("deadlock/door-2", "standard"), ("deadlock/room-8x8-20", "standard"),
          ("paper/demo@5", "standard"), ("paper/demo@5", "summary")]  # fmt: skip
-ENTITIES = ("/aggregates/expansions", "/aggregates/replan_us", "/world/escaping", "/world/marker_labels")
+ENTITIES = ("/aggregates/expansions", "/aggregates/replan_us", "/world/escaping", "/world/marker_labels",
+            "/world/auv_fill")
 
 
 def _events(scene: str, detail: str) -> list[Event]:
