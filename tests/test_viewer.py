@@ -2,8 +2,10 @@
 
 Asserted on the pictures: the map is drawn (obstacle cells dark, the map's extent found from its free
 cells), and at the start, the middle and the end of a run every robot's own colour is present on its
-cell, for the demo and for a 50-robot run. Selecting one robot (the link a click in the viewer makes)
-outlines that robot and changes nothing else in the picture. Without a Vulkan driver the tests skip,
+cell, for the demo and for a 50-robot run; at standard detail, at a step with AUVs (shot too if none of
+those has any), each free cell that is one robot's AUV is filled translucently in that robot's colour.
+Selecting one robot (the link a click in the viewer makes) outlines that robot and changes nothing else
+in the picture. Without a Vulkan driver the tests skip,
 except under CI, where .ci/run installs Mesa's and a missing driver is a failure.
 """
 
@@ -75,13 +77,48 @@ def _check_selection(plain: np.ndarray, selected: np.ndarray, frame: tuple[float
     assert near.mean() >= 0.95, f"{(~near).sum()} of {len(xs)} changed pixels are away from the robot"
 
 
+def _fill_cells(res: RunResult, t: int) -> list[tuple[tuple[int, int], int]]:
+    """(cell, robot) of step ``t``'s free cells that are an AUV of that robot alone and hold no robot."""
+    owners: dict[tuple[int, int], set[int]] = {}
+    for s in res.steps:
+        if s.step == t:
+            for rs in s.robots:
+                for a in rs.auvs:
+                    owners.setdefault(a.cell, set()).add(rs.robot)
+            occupied = {rs.position for rs in s.robots}
+            return [(c, min(r)) for c, r in sorted(owners.items())
+                    if len(r) == 1 and c not in occupied and res.start.truth[c[1], c[0]] == 0]  # fmt: skip
+    return []
+
+
+def _check_fill(img: np.ndarray, frame: tuple[float, float, float], cells: list[tuple[tuple[int, int], int]],
+                t: int) -> None:  # fmt: skip
+    """Each cell is filled translucently in its robot's colour: the middle of the cell (its median
+    colour: path lines, labels and goal dots cover less than half) lies between the free colour and the
+    robot's, channel by channel, and at least a quarter of the way from the free colour to the robot's."""
+    x0, y0, s = frame
+    filled = []
+    for (x, y), robot in cells:
+        rows_, cols_ = (slice(int(o + (v + 0.2) * s), int(o + (v + 0.8) * s)) for o, v in ((y0, y), (x0, x)))
+        px = np.median(img[rows_, cols_].reshape(-1, 3), axis=0)
+        rgb = np.array(palette.robot_rgb(robot))
+        between = np.all((px >= np.minimum(FREE_RGB, rgb) - 12) & (px <= np.maximum(FREE_RGB, rgb) + 12))
+        filled.append(bool(between and np.abs(px - FREE_RGB).sum() >= 0.25 * np.abs(rgb - FREE_RGB).sum()))
+    missed = len(filled) - sum(filled)
+    assert missed <= 0.2 * len(filled), f"step {t}: {missed} of {len(filled)} AUV cells not filled"
+
+
 def _check_run(tmp_path: Path, res: RunResult, rrd: Path, select: int | None) -> None:
     """``select``: the index of a robot to select, or None (summary recordings have no per-robot
-    entities: one points batch draws every robot, so a single robot cannot be selected there)."""
+    entities: one points batch draws every robot, so a single robot cannot be selected there). Standard
+    recordings (``select`` given) fill the AUVs: a step with some is shot too."""
     truth = res.start.truth
     h, w = truth.shape
     T = res.end.steps
     steps = [0, T // 2, T]
+    with_auvs = [s.step for s in res.steps if _fill_cells(res, s.step)] if select is not None else []
+    if with_auvs and not any(_fill_cells(res, t) for t in steps):
+        steps.insert(1, with_auvs[0])
     name = entity_names(res.start.robot_ids)[select] if select is not None else None
     shots = render(rrd, steps, tmp_path / "shots", select=name)
     plain, selected_shots = shots[: len(steps)], shots[len(steps) :] or [None] * len(steps)
@@ -105,6 +142,8 @@ def _check_run(tmp_path: Path, res: RunResult, rrd: Path, select: int | None) ->
             if not _has_colour_at(img, frame, cell, palette.robot_rgb(i))
         ]
         assert not missing, f"step {t}: robots not drawn in their colour at their cell: {missing} ({shot})"
+        if select is not None:
+            _check_fill(img, frame, _fill_cells(res, t), t)
         if select is not None:
             assert selected is not None and selected.name.endswith(f"-{name}.png")
             _check_selection(img, _image(selected), frame, positions[t][select])
