@@ -30,17 +30,29 @@ def fill_dtype(n: int) -> type[np.unsignedinteger]:
     return np.uint8 if n + 1 <= 255 else np.uint16
 
 
+def fill_cells(width: int, n: int, robots: npt.NDArray[np.int64], xs: npt.NDArray[np.int64],
+               ys: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:  # fmt: skip
+    """The cells of one step's AUVs (``robots[k]`` has an AUV at ``(xs[k], ys[k])``) as sorted flat indices
+    ``y * width + x`` and their classes: ``i + 1`` where only robot ``i`` has one, ``n + 1`` where two or
+    more robots have one. Only the AUVs are touched (a 256 x 256 map has 65,536 cells, a step ~100 AUVs)."""
+    flat = ys * width + xs
+    order = np.lexsort((robots, flat))
+    cells, owners = flat[order], robots[order]
+    first = np.ones(len(cells), dtype=bool)
+    first[1:] = cells[1:] != cells[:-1]
+    last = np.ones(len(cells), dtype=bool)
+    last[:-1] = first[1:]
+    lo, hi = owners[first], owners[last]
+    return cells[first], np.where(lo == hi, lo + 1, n + 1)
+
+
 def fill_image(width: int, height: int, n: int, robots: npt.NDArray[np.int64], xs: npt.NDArray[np.int64],
                ys: npt.NDArray[np.int64]) -> npt.NDArray[np.unsignedinteger]:  # fmt: skip
-    """The ``[y, x]`` class ids of one step's AUVs (``robots[k]`` has an AUV at ``(xs[k], ys[k])``): 0 where
-    none, ``i + 1`` where only robot ``i`` has one, ``n + 1`` where two or more robots have one."""
-    flat = ys * width + xs
-    lo = np.full(width * height, n + 1, dtype=np.int64)
-    hi = np.full(width * height, -1, dtype=np.int64)
-    np.minimum.at(lo, flat, robots)
-    np.maximum.at(hi, flat, robots)
-    classes = np.where(hi < 0, 0, np.where(lo == hi, lo + 1, n + 1))
-    return classes.astype(fill_dtype(n)).reshape(height, width)
+    """The ``[y, x]`` class ids of one step's AUVs (``fill_cells``; 0 where none)."""
+    cells, classes = fill_cells(width, n, robots, xs, ys)
+    image = np.zeros(width * height, dtype=fill_dtype(n))
+    image[cells] = classes
+    return image.reshape(height, width)
 
 
 def log_static(rec: rr.RecordingStream, info: RunInfo) -> None:
@@ -67,18 +79,21 @@ class AuvFill:
 
     def __init__(self, info: RunInfo) -> None:
         self.info = info
-        self.last = fill_image(info.width, info.height, info.n, *(np.zeros(0, np.int64),) * 3).tobytes()
+        self.last = (np.zeros(0, np.int64), np.zeros(0, np.int64))
         self.steps: list[int] = []
         self.images: list[bytes] = []
 
     def row(self, step: int, robots: Sequence[int], xs: Sequence[int], ys: Sequence[int]) -> None:
         info = self.info
-        image = fill_image(info.width, info.height, info.n, np.asarray(robots, np.int64),
-                           np.asarray(xs, np.int64), np.asarray(ys, np.int64)).tobytes()  # fmt: skip
-        if image != self.last:
-            self.steps.append(step)
-            self.images.append(image)
-            self.last = image
+        cells, classes = fill_cells(info.width, info.n, np.asarray(robots, np.int64),
+                                    np.asarray(xs, np.int64), np.asarray(ys, np.int64))  # fmt: skip
+        if np.array_equal(cells, self.last[0]) and np.array_equal(classes, self.last[1]):
+            return
+        image = np.zeros(info.width * info.height, dtype=fill_dtype(info.n))
+        image[cells] = classes
+        self.steps.append(step)
+        self.images.append(image.tobytes())
+        self.last = (cells, classes)
 
     def columns(self) -> list[Columns]:
         if not self.steps:
