@@ -1,9 +1,9 @@
 """What the filled AUVs (``/world/auv_fill``, issue 21) cost: a MovingAI run recorded at standard and full
 detail with the fill and without it, against the null recorder.
 
-Run: ``python benchmarks/bench_auv_fill.py [--repeats 7] [--agents 50]``. Needs the MovingAI files in
-../shared/benchmarks/movingai next to the repository (random-32-32-10 with random-1, unit cost, as
-benchmarks/bench_recording.py). Prints a markdown table.
+Run: ``python benchmarks/bench_auv_fill.py [--repeats 7] [--agents 50] [--map random-32-32-10]``. Needs
+the MovingAI files in ../shared/benchmarks/movingai next to the repository (the map with its random-1
+scenario, unit cost, as benchmarks/bench_recording.py). Prints a markdown table.
 
 Each measurement is one whole ``record_run(iter_run(scenario), recorder)`` (planning included, set up as
 ``mrd record`` sets it up for that detail), CPU time of the process (all threads). "without" is the same
@@ -34,8 +34,6 @@ from mrd.scenario_files import movingai_scenario
 from mrd.simulate import iter_run
 
 MOVINGAI = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "movingai"
-MAP = MOVINGAI / "maps" / "random-32-32-10.map"
-SCEN = MOVINGAI / "scen" / "random-32-32-10-random-1.scen"
 
 
 class _NoFill:
@@ -76,11 +74,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7, help="measurements per variant (median taken)")
     ap.add_argument("--agents", type=int, default=50)
+    ap.add_argument("--map", default="random-32-32-10", help="a MovingAI map name (its random-1 scenario)")
     args = ap.parse_args()
-    if not MAP.exists():
-        print(f"error: {MAP} not found", file=sys.stderr)
+    map_file = MOVINGAI / "maps" / f"{args.map}.map"
+    if not map_file.exists():
+        print(f"error: {map_file} not found", file=sys.stderr)
         return 2
-    sc = movingai_scenario(MAP, SCEN, args.agents)
+    sc = movingai_scenario(map_file, MOVINGAI / "scen" / f"{args.map}-random-1.scen", args.agents)
     variants = [(d, f) for d in ("standard", "full") for f in (True, False)]
     times: dict[Any, list[float]] = {v: [] for v in [*variants, "null", "null-capture"]}
     ratios: dict[Any, list[float]] = {v: [] for v in variants}
@@ -102,7 +102,7 @@ def main() -> int:
             for (detail, fill), t in got.items():
                 times[(detail, fill)].append(t)
                 ratios[(detail, fill)].append(t / (null_capture if detail == "full" else null))
-    print(f"{args.agents} agents, {args.repeats} repeats, CPU seconds (median, min-max)\n")
+    print(f"{args.map}, {args.agents} agents, {args.repeats} repeats, CPU seconds (median, min-max)\n")
     print("| variant | CPU s | x null | file KB |\n|---|---|---|---|")
     for key in ("null", "null-capture"):
         t = times[key]
