@@ -1,64 +1,78 @@
-"""Sending a recording's default blueprint without Rerun's per-call leak (issue 14; issue 22 item 9).
+"""Sending a recording's default blueprint with Rerun's public API, without its per-call leak (issues 14, 22).
 
-The one place in mrd that uses non-public Rerun names, kept for a measured reason (below), with the public
-call as the fallback when the SDK lacks them. Checked at each Rerun upgrade by tests/test_recording_memory.py
-(RSS per recording in a long-lived process) and benchmarks/bench_memory.py (its ``public-blueprint``
-variant).
+Rerun's documented way to reuse a blueprint (docs: "Re-use blueprints across sessions and SDKs"):
+``Blueprint.save(application_id, path)`` writes it as an ``.rbl`` stream, and ``log_file_from_contents``
+imports those bytes into a recording (Rerun's ``.rrd``/``.rbl`` importer passes the messages on as they
+are: the blueprint store, its chunks, its activation command). The file then holds the recording and one
+blueprint store, as with ``send_blueprint``; nothing else in the file changes.
 
-Why no public call will do, in rerun-sdk 0.47: every public way to give a recording a blueprint
+Why not ``send_blueprint``: in rerun-sdk 0.47 every call that takes a ``BlueprintLike``
 (``RecordingStream.send_blueprint``, ``rr.send_blueprint``, ``save(default_blueprint=)``,
 ``set_sinks(default_blueprint=)``, ``connect_grpc``/``serve_grpc``/``spawn`` with one) goes through
-``rerun.blueprint.api.create_in_memory_blueprint``, which makes a fresh blueprint ``RecordingStream`` with
-a memory sink and returns only the sink's storage; the storage holds a strong reference to its stream, only
-that stream's ``disconnect()`` breaks the cycle, and the public calls never hand the stream out. A blueprint
-stream cannot be reused across recordings either (each call makes a new one, and the plots' y ranges make
-each run's blueprint different); ``Blueprint.save`` writes a separate ``.rbl`` file, not the default
-blueprint inside the ``.rrd``. Measured on 0.47.0 (300 recordings of paper/cst3-n after 30): the public
-call grows a worker by 1,370 KiB per recording, this function by 12 KiB.
+``rerun.blueprint.api.create_in_memory_blueprint``: a fresh blueprint ``RecordingStream`` with a memory
+sink whose storage holds a strong reference to its own stream, so the stream, its 2 batcher threads and
+its buffers are never freed (not even by ``flush_and_cleanup_orphaned_recordings``): ~1,440 KiB per
+recording in a long-lived worker (300 recordings of paper/cst3-n after 30; tests/test_recording_memory.py,
+``benchmarks/bench_memory.py``'s ``public-blueprint`` variant). ``Blueprint.save`` makes the same kind of
+stream with a file sink instead, no cycle: when ``save`` returns the stream has been disconnected (its
+``__del__``), the stream is complete, and the recorder's cleanup frees the stream.
+
+``save`` writes into a pipe (``/dev/fd/<n>``), read by a thread while Rerun writes, never into a file:
+Rerun's file sink only logs a failed write and then hangs the next flush (a full disk, a file-size limit;
+see ``rerun_recorder._write_whole``). Where there is no ``/dev/fd`` the public ``send_blueprint`` is used.
+
+One difference: ``save``'s activation command says ``make_active=True, make_default=True`` where the
+former code sent ``make_active=False``: a viewer switches to a newly opened recording's layout even when
+the user had edited the one shown.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+from pathlib import Path
+
 import rerun as rr
-import rerun_bindings
 
 from mrd import schema
+from mrd.errors import WriteError
+
+LAYOUT_FILE = "layout.rbl"
+"""The name the layout is imported under: its ``.rbl`` suffix picks Rerun's importer; nothing is read."""
+FD_DIR = Path("/dev/fd")
+"""Where an open file descriptor has a path (Linux, macOS)."""
+SAVE_BACKSTOP_S = 300.0
+"""Wall-time backstop for Rerun to finish writing the layout (it takes milliseconds)."""
+
+
+def _drain(fd: int, parts: list[bytes]) -> None:
+    try:
+        while chunk := os.read(fd, 1 << 16):
+            parts.append(chunk)
+    finally:
+        os.close(fd)
+
+
+def saved_blueprint(blueprint: rr.blueprint.Blueprint) -> bytes:
+    """What ``blueprint.save`` writes (an ``.rbl`` stream, its footer last), read from a pipe."""
+    r, w = os.pipe()
+    parts: list[bytes] = []
+    reader = threading.Thread(target=_drain, args=(r, parts), name="mrd-layout", daemon=True)
+    reader.start()
+    try:
+        blueprint.save(schema.APPLICATION_ID, FD_DIR / str(w))
+    finally:
+        os.close(w)  # Rerun opened its own descriptor; the reader ends when Rerun closes it
+    reader.join(SAVE_BACKSTOP_S)
+    data = b"".join(parts)
+    if reader.is_alive() or data[-12:-4] != schema.RRD_FOOTER_MAGIC:
+        raise WriteError(f"Rerun did not finish the recording's layout ({len(data)} bytes)")
+    return data
 
 
 def send_default_blueprint(rec: rr.RecordingStream, blueprint: rr.blueprint.Blueprint) -> None:
-    """``rec.send_blueprint(blueprint, make_active=False, make_default=True)``, without its leak.
-
-    In Rerun 0.41, and still in 0.47, every blueprint sent to a recording (``save(default_blueprint=)``,
-    ``set_sinks``, ``send_blueprint``) is first logged into a throw-away blueprint ``RecordingStream`` with a
-    memory sink (``rerun.blueprint.api.create_in_memory_blueprint``). That sink's storage holds a strong
-    reference to its own stream, so the stream, its 2 batcher threads and its buffers are never freed, not
-    even by ``flush_and_cleanup_orphaned_recordings``: 1.2-1.6 MiB per recording in a long-lived batch
-    worker (measured on 0.41: 1,628 KiB/recording with the public call, 7 KiB with this; on 0.47: 1,240 KiB
-    and 12 KiB; again on 0.47.0 for issue 22, 300 recordings of paper/cst3-n after 30: 1,370 KiB and 12 KiB,
-    so the workaround stays; ``benchmarks/bench_memory.py``). The same steps
-    are done here while keeping the stream, and its ``disconnect()`` swaps the memory sink out, which
-    breaks the cycle; ``_close``'s cleanup then frees it. This needs four non-public names
-    (``rerun_bindings.new_blueprint`` and ``send_blueprint``, ``RecordingStream._from_native``,
-    ``Blueprint._log_to_stream``); without them (another SDK) the public call is used, and the leak test
-    (tests/test_recording_memory.py) says whether that SDK still leaks. Revisit at each Rerun upgrade.
-    """
-    new_blueprint = getattr(rerun_bindings, "new_blueprint", None)
-    send = getattr(rerun_bindings, "send_blueprint", None)
-    if new_blueprint is None or send is None or not hasattr(blueprint, "_log_to_stream"):
-        rec.send_blueprint(blueprint, make_active=False, make_default=True)
+    """Give ``rec`` ``blueprint`` as its default (and active) layout: ``saved_blueprint``, imported."""
+    if not FD_DIR.is_dir():
+        rec.send_blueprint(blueprint, make_active=False, make_default=True)  # leaks a stream (above)
         return
-    stream = rr.RecordingStream._from_native(
-        new_blueprint(
-            application_id=schema.APPLICATION_ID,
-            make_default=False,
-            make_thread_default=False,
-            default_enabled=True,
-        )
-    )
-    try:
-        stream.set_time("blueprint", sequence=0)
-        blueprint._log_to_stream(stream)
-        storage = stream.memory_recording().storage
-        send(storage, make_active=False, make_default=True, recording=rec.to_native())
-    finally:
-        stream.disconnect()
+    rec.log_file_from_contents(LAYOUT_FILE, saved_blueprint(blueprint))
