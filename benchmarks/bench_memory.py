@@ -7,8 +7,8 @@ scenario at standard detail through ``record_run(iter_run(...), RerunRecorder(..
 ``mrd record`` and of a batch worker. The growth is measured after a warm-up and scaled to 1,000 runs.
 
 * ``recorder``: the recorder as shipped;
-* ``public-blueprint``: the same, but sending the blueprint with Rerun's public ``send_blueprint`` (the
-  code before the fix: that call leaks a stream per recording in Rerun 0.41);
+* ``public-blueprint``: the same, but sending the blueprint with Rerun's ``send_blueprint`` (the code
+  before the fix: that call leaks a stream per recording in Rerun 0.41 and 0.47, recorders/blueprint_send.py);
 * ``planning-only``: the same runs without a recorder (the floor).
 """
 

@@ -1,8 +1,9 @@
 """No leak across recordings (issue 14): 300 recordings in one process grow its RSS by < 50 KiB each.
 
-Rerun 0.41 and 0.47 leak a blueprint stream (2 threads, ~1.2-1.6 MiB) per recording; see
-``recorders/rerun_recorder.py:_send_default_blueprint``. The measurement runs in a fresh process
-(``benchmarks/bench_memory.py``'s child), after a warm-up, so that other tests' allocations do not count.
+Rerun 0.41 and 0.47 leak a blueprint stream (2 threads, ~1.2-1.6 MiB) per recording through every public
+call that sends a ``BlueprintLike``; ``recorders/blueprint_send.py`` says why and sends it another public
+way. The measurement runs in a fresh process (``benchmarks/bench_memory.py``'s child), after a warm-up, so
+that other tests' allocations do not count.
 """
 
 from __future__ import annotations
