@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import rerun as rr
-import rerun_bindings
 
 from mrd import __version__, schema, tempfiles
 from mrd.errors import WriteError
@@ -284,7 +283,8 @@ class RerunRecorder:
             cols.send(rec)
 
     def _close(self) -> bytes:
-        """End the stream and free it (streams leak unless cleaned up); the encoded recording.
+        """End the stream and free it (streams leak unless cleaned up: tests/test_recording_memory.py); the
+        encoded recording.
 
         ``disconnect`` flushes everything and ends the encoded stream with its footer; the bytes are
         read after it, so a recording is one whole RRD stream (two reads would give two streams)."""
@@ -294,5 +294,7 @@ class RerunRecorder:
         rec.disconnect()
         data = (stream.read(flush=False) if stream is not None else None) or b""
         del rec, stream
-        rerun_bindings.flush_and_cleanup_orphaned_recordings()
+        # `rr.init` is documented to flush every recording and destruct the orphaned ones (``init_logging=
+        # False``: no global recording is made): the public way to free this one now, not at exit
+        rr.init(schema.APPLICATION_ID, init_logging=False)
         return data

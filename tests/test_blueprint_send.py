@@ -41,12 +41,20 @@ def _own_underscore_names() -> set[str]:
     return names
 
 
+INTERNAL_MODULES = ("rerun_bindings",)
+"""Packages' native cores, not their documented API (Rerun's is ``rerun``)."""
+
+
 def private_third_party_uses(files: list[Path], own: set[str]) -> list[str]:
-    """``x._name`` where mrd defines no ``_name`` (so it is someone else's private member), and imports of
-    ``_names`` or ``_modules`` from other packages."""
+    """``x._name`` where mrd defines no ``_name`` (so it is someone else's private member), imports of
+    ``_names`` or ``_modules`` from other packages, and imports of an internal module."""
     out = []
     for p in files:
         tree = ast.parse(p.read_text(encoding="utf-8"))
+        for n in ast.walk(tree):
+            mods = [a.name for a in n.names] if isinstance(n, ast.Import) else []
+            mods += [n.module] if isinstance(n, ast.ImportFrom) and n.module else []
+            out += [f"{p.name}:{n.lineno}: import {m}" for m in mods if m.split(".")[0] in INTERNAL_MODULES]
         stdlib = {a.asname or a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names
                   if a.name.split(".")[0] in sys.stdlib_module_names}  # fmt: skip
         for n in ast.walk(tree):
@@ -72,14 +80,14 @@ def test_the_private_name_check_sees_the_old_workaround(tmp_path: Path) -> None:
     """The check can fail: the workaround this module replaced used Rerun's private members."""
     old = tmp_path / "old.py"
     old.write_text(
-        "import rerun as rr\nfrom rerun._log import _x\n"
+        "import rerun as rr\nimport rerun_bindings\nfrom rerun._log import _x\n"
         "def send(rec, blueprint, new_blueprint):\n"
         "    stream = rr.RecordingStream._from_native(new_blueprint('mrd'))\n"
         "    blueprint._log_to_stream(stream)\n"
     )
     found = private_third_party_uses([old], _own_underscore_names())
     assert sorted(f.split(": ", 1)[1] for f in found) == [
-        "._from_native", "._log_to_stream", "from rerun._log import _x"]  # fmt: skip
+        "._from_native", "._log_to_stream", "from rerun._log import _x", "import rerun_bindings"]  # fmt: skip
 
 
 @pytest.mark.skipif(not FD_DIR.is_dir(), reason="needs /dev/fd")
