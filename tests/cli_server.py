@@ -51,6 +51,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -66,7 +67,9 @@ _server_env: dict[str, str] = {}
 _socket_path = ""
 
 
-def _import_time(env: dict[str, str]) -> dict[str, str]:
+def import_time_settings(env: Mapping[str, str]) -> dict[str, str]:
+    """The entries of ``env`` that a process reads when it starts or imports (a call differing in them runs
+    cold)."""
     return {k: v for k, v in env.items() if k in IMPORT_TIME_KEYS or k.startswith(IMPORT_TIME_PREFIXES)}
 
 
@@ -87,7 +90,7 @@ def _start() -> str:
     line = _server.stdout.readline()  # "ready" once it listens (or EOF if it died)
     if line.strip() != b"ready":
         raise RuntimeError("the test CLI server did not start")
-    _server_env = _import_time(env)
+    _server_env = import_time_settings(env)
     atexit.register(_stop)
     return _socket_path
 
@@ -115,7 +118,7 @@ def warm(env: dict[str, str] | None) -> bool:
     _start()
 
     def key(e: dict[str, str]) -> dict[str, str]:
-        return {k: v for k, v in _import_time(e).items() if k not in APPLIED_IN_CHILD}
+        return {k: v for k, v in import_time_settings(e).items() if k not in APPLIED_IN_CHILD}
 
     return key(_server_env) == key(dict(os.environ if env is None else env))
 

@@ -15,8 +15,10 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
+
+import pytest
 
 PR_SET_PDEATHSIG = 1
 
@@ -102,3 +104,18 @@ def pytest_collection_modifyitems(config: Any, items: list[Any]) -> None:
         used = set(getattr(item, "fixturenames", ()))
         if shared[path] & used:
             item.add_marker(pytest.mark.xdist_group(path.stem))
+
+
+# ---- the warm test CLI stays warm ------------------------------------------------------------------------
+@pytest.fixture(autouse=True)
+def import_time_settings_restored() -> Iterator[None]:
+    """A test that leaves a setting read at start-up changed (``PYTHON*``, ``NUMBA_*``, ``MRD_KERNEL``) fails:
+    every later call of its worker would differ from the warm server's and run cold (Dask's nannies once set
+    PYTHONHASHSEED so, and two tests of the server failed far from the cause)."""
+    from tests.cli_server import import_time_settings
+
+    before = import_time_settings(os.environ)
+    yield
+    after = import_time_settings(os.environ)
+    changed = sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
+    assert not changed, f"the test left {changed} changed in the environment: restore them (monkeypatch)"

@@ -606,8 +606,13 @@ def test_without_a_terminal_batch_prints_plain_progress_lines(tmp_path: Path) ->
 
 # ---- Dask ----------------------------------------------------------------------------------------------
 def test_dask_cluster_gives_the_same_rows_as_the_local_pool(
-    small_batch: tuple[Path, Path], tmp_path: Path
+    small_batch: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # Dask's nannies set PYTHONHASHSEED in this process's own environment before they start a worker;
+    # restored after the test, or every later warm-CLI call of this worker would differ from the server and
+    # run cold. (setenv records the value before it, also "unset"; a delenv of an unset name records nothing.
+    # "0" is what Dask treats as unset.)
+    monkeypatch.setenv("PYTHONHASHSEED", os.environ.get("PYTHONHASHSEED", "0"))
     # CI installs mrd[cluster] and sets CI=...: there a missing Dask fails this test instead of skipping it
     if os.environ.get("CI"):
         import distributed
