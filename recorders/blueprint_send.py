@@ -11,7 +11,7 @@ Why not ``send_blueprint``: in rerun-sdk 0.47 every call that takes a ``Blueprin
 ``set_sinks(default_blueprint=)``, ``connect_grpc``/``serve_grpc``/``spawn`` with one) goes through
 ``rerun.blueprint.api.create_in_memory_blueprint``: a fresh blueprint ``RecordingStream`` with a memory
 sink whose storage holds a strong reference to its own stream, so the stream, its 2 batcher threads and
-its buffers are never freed (not even by ``flush_and_cleanup_orphaned_recordings``): ~1,440 KiB per
+its buffers are never freed (not even by the cleanup of orphaned recordings ``rr.init`` does): ~1,440 KiB per
 recording in a long-lived worker (300 recordings of paper/cst3-n after 30; tests/test_recording_memory.py,
 ``benchmarks/bench_memory.py``'s ``public-blueprint`` variant). ``Blueprint.save`` makes the same kind of
 stream with a file sink instead, no cycle: when ``save`` returns the stream has been disconnected (its
