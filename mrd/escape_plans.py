@@ -19,11 +19,11 @@ deterministic. Design and tie-breaks: docs/decisions.md, "Escape from deadlocks"
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
-from collections import deque
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from mrd import escape_bfs
 from mrd.lacam import Config, JointGraph
 from mrd.moves import MoveModel
 
@@ -216,6 +216,7 @@ class _Sequential:
         """Cells the breadth-first searches expanded so far."""
         self.max_work = max_work
         self.nbrs = graph.neighbours
+        self.ptr, self.idx = graph.ptr, graph.idx
 
     def run(self, max_steps: int) -> Plan | None:
         """Rounds (see ``sequential_plan``) until every robot is home or the bounds are reached."""
@@ -270,26 +271,10 @@ class _Sequential:
         self, src: int, blocked: set[int], goal: int = -1, avoid: set[int] | None = None
     ) -> list[int] | None:
         """Shortest path from src round ``blocked`` to ``goal``, or (with ``avoid``) to the nearest cell
-        not in ``avoid``."""
-        nbrs = self.nbrs
-        prev = {src: src}
-        frontier = deque([src])
-        work = 0
-        while frontier:
-            s = frontier.popleft()
-            work += 1
-            if s == goal if avoid is None else s not in avoid:
-                self.work += work
-                path = [s]
-                while path[-1] != src:
-                    path.append(prev[path[-1]])
-                return path[::-1]
-            for t in nbrs[s]:
-                if t not in prev and t not in blocked:
-                    prev[t] = s
-                    frontier.append(t)
+        not in ``avoid`` (``mrd.escape_bfs``: compiled when the kernel is in use)."""
+        path, work = escape_bfs.search(self.ptr, self.idx, self.nbrs, src, blocked, goal, avoid)
         self.work += work
-        return None
+        return path
 
     def walk(self, i: int, path: list[int]) -> None:
         pos = self.pos
