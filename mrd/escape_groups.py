@@ -158,7 +158,11 @@ class EscapeSearch:
             for i in frontier:
                 if i not in deps:
                     deps[i] = self._waits_for(i) if status[i] == ACTIVE else ()
-                near = {k for k, c in enumerate(pos) if chebyshev(c, pos[i]) == 1}
+                xi, yi = pos[i]  # the robots at Chebyshev distance 1 (``chebyshev``), inlined: it is hot
+                near = {
+                    k for k, (x, y) in enumerate(pos)
+                    if -1 <= x - xi <= 1 and -1 <= y - yi <= 1 and (x != xi or y != yi)
+                }  # fmt: skip
                 nxt.update(j for j in (*deps[i], *near) if j not in group)
             nxt = {j for j in nxt if status[j] != STOPPED}
             group |= nxt
