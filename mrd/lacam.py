@@ -231,13 +231,14 @@ class JointPlanner:
         back to its fraction at the goal; the start's fractions order robots by distance to goal."""
         if parent is None:
             size = self.graph.width * self.graph.height + 1
-            prio = tuple(self.dist[i][q[i]] / size for i in range(self.n))
+            prio = tuple([self.dist[i][q[i]] / size for i in range(self.n)])
         else:
-            prio = tuple(
-                p + 1.0 if q[i] != self.goals[i] else p - int(p) for i, p in enumerate(parent.priorities)
-            )
+            goals = self.goals
+            prio = tuple([
+                p + 1.0 if q[i] != goals[i] else p - int(p) for i, p in enumerate(parent.priorities)
+            ])  # fmt: skip
         order = tuple(sorted(range(self.n), key=lambda i: (-prio[i], i)))
-        h = max((self.dist[i][q[i]] for i in range(self.n)), default=0)
+        h = max([d[c] for d, c in zip(self.dist, q, strict=True)], default=0)
         node = _Node(q, parent, prio, order, 0 if parent is None else parent.g + 1, h)
         node.tree.append(_Constraint(None, -1, -1, 0))
         return node
@@ -345,11 +346,18 @@ class JointPlanner:
         j = now[best]
         if j != self.nil and j != i and self._swap_required(i, j, u, best) and self._swap_possible(best, u):
             return j
+        d_i = self.dist[i]
         for w in self.graph.neighbours[u]:
             k = now[w]
             if k == self.nil or k == i or w == best:
                 continue
-            if self._swap_required(k, i, u, best) and self._swap_possible(best, u):
+            d_k = self.dist[k]
+            if d_k[best] >= d_k[u]:  # _swap_required's first test fails: its answer, without the call
+                if not (d_i[u] < d_i[best] and d_k[u] == 0):
+                    continue
+            elif not self._swap_required(k, i, u, best):
+                continue
+            if self._swap_possible(best, u):
                 return k
         return self.nil
 
@@ -439,7 +447,7 @@ class JointPlanner:
     def _pibt(self, i: int, q_from: Config, q_to: list[int]) -> bool:
         u = q_from[i]
         cands = self._candidates(i, u)
-        mate = self._swap_mate(i, u, cands) if self.swap else self.nil
+        mate = self._swap_mate(i, u, cands) if self.swap and cands[0] != u else self.nil  # staying: no mate
         if mate != self.nil:
             cands = cands[::-1]  # back out first, pulling the mate after (LaCAM2's swap)
         for k, v in enumerate(cands):
