@@ -237,7 +237,8 @@ class JointPlanner:
             prio = tuple([
                 p + 1.0 if q[i] != goals[i] else p - int(p) for i, p in enumerate(parent.priorities)
             ])  # fmt: skip
-        order = tuple(sorted(range(self.n), key=lambda i: (-prio[i], i)))
+        # highest priority first, ties by index: sorted() is stable, also with reverse=True
+        order = tuple(sorted(range(self.n), key=prio.__getitem__, reverse=True))
         h = max([d[c] for d, c in zip(self.dist, q, strict=True)], default=0)
         node = _Node(q, parent, prio, order, 0 if parent is None else parent.g + 1, h)
         node.tree.append(_Constraint(None, -1, -1, 0))
@@ -446,7 +447,7 @@ class JointPlanner:
 
     def _pibt(self, i: int, q_from: Config, q_to: list[int]) -> bool:
         u = q_from[i]
-        cands = self._candidates(i, u)
+        cands = self._cands.get((i, u)) or self._candidates(i, u)  # never empty: staying is one
         mate = self._swap_mate(i, u, cands) if self.swap and cands[0] != u else self.nil  # staying: no mate
         if mate != self.nil:
             cands = cands[::-1]  # back out first, pulling the mate after (LaCAM2's swap)
