@@ -448,6 +448,12 @@ class JointPlanner:
     def _pibt(self, i: int, q_from: Config, q_to: list[int]) -> bool:
         u = q_from[i]
         cands = self._cands.get((i, u)) or self._candidates(i, u)  # never empty: staying is one
+        if cands[0] == u and self._next[u] == self.nil:
+            # the loop below, shortened: staying is legal (u is free for the next step and i's own; no
+            # swap or diagonal), no robot is to push, and there is no mate when the best move is to stay
+            q_to[i] = u
+            self._next[u] = i
+            return True
         mate = self._swap_mate(i, u, cands) if self.swap and cands[0] != u else self.nil  # staying: no mate
         if mate != self.nil:
             cands = cands[::-1]  # back out first, pulling the mate after (LaCAM2's swap)
