@@ -418,8 +418,16 @@ class JointPlanner:
                     return None
                 q_to[who] = where
                 nxt[where] = who
+            nil, cands = self.nil, self._cands
             for i in node.order:
-                if q_to[i] == self.nil and not self._pibt(i, q_from, q_to):
+                if q_to[i] != nil:
+                    continue
+                u = q_from[i]
+                best = cands.get((i, u))
+                if best is not None and best[0] == u and nxt[u] == nil:
+                    q_to[i] = u  # _pibt's first case (stay), without the call
+                    nxt[u] = i
+                elif not self._pibt(i, q_from, q_to):
                     return None
             return tuple(q_to)
         finally:
