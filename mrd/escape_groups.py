@@ -77,6 +77,10 @@ class Unsolvable(Exception):
         self.group = group
 
 
+_AROUND = tuple((dx, dy) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dx or dy)
+"""The offsets at Chebyshev distance 1."""
+
+
 def chebyshev(a: Cell, b: Cell) -> int:
     return max(abs(a[0] - b[0]), abs(a[1] - b[1]))
 
@@ -153,16 +157,16 @@ class EscapeSearch:
         group = set(seeds)
         frontier = sorted(seeds)
         pos, status = self._v.pos, self._status
+        at: dict[tuple[int, int], list[int]] = {}  # cell -> the robots on it
+        for k, (x, y) in enumerate(pos):
+            at.setdefault((x, y), []).append(k)
         for _ in range(GROUP_DEPTH):
             nxt: set[int] = set()
             for i in frontier:
                 if i not in deps:
                     deps[i] = self._waits_for(i) if status[i] == ACTIVE else ()
-                xi, yi = pos[i]  # the robots at Chebyshev distance 1 (``chebyshev``), inlined: it is hot
-                near = {
-                    k for k, (x, y) in enumerate(pos)
-                    if -1 <= x - xi <= 1 and -1 <= y - yi <= 1 and (x != xi or y != yi)
-                }  # fmt: skip
+                xi, yi = pos[i]  # the robots at Chebyshev distance 1 (``chebyshev``): on the 8 cells around
+                near = {k for dx, dy in _AROUND for k in at.get((xi + dx, yi + dy), ())}
                 nxt.update(j for j in (*deps[i], *near) if j not in group)
             nxt = {j for j in nxt if status[j] != STOPPED}
             group |= nxt
