@@ -394,11 +394,17 @@ def main() -> int:
             lbs.setdefault((row.name, row.agents), lower_bounds(row.name, row.agents, args.connectivity))
         acceptance(rows, print_tables(rows, lbs, args))
         return 0
+    from mrd.errors import ScenarioError
+
     spawn("mrdstar", "random-32-32-10", 5, args.connectivity, args.cpu_limit)  # warm the kernel cache
     for name in args.maps or plan:
         rows_of = plan.get(name, FULL[name])
         for agents in args.agents or rows_of:
-            lbs[(name, agents)] = lower_bounds(name, agents, args.connectivity)
+            try:
+                lbs[(name, agents)] = lower_bounds(name, agents, args.connectivity)
+            except ScenarioError as exc:  # e.g. a scen with fewer rows than agents: skipped, said why
+                print(f"# {name} N={agents}: skipped ({exc})", file=sys.stderr, flush=True)
+                continue
             for solver in SOLVERS:
                 if solver == "lacam3*" and not anytime:
                     continue
