@@ -208,9 +208,8 @@ class JointPlanner:
         self._cands: dict[tuple[int, int], list[int]] = {}
         self.iterations = 0
         """Iterations used by the last ``plan``."""
-        self.swap = True
         self._goal_cells = frozenset(self.goals)
-        """PIBT with LaCAM2's swap operation (see ``_swap_mate``)."""
+        """The robots' goal cells (the candidates' second key, ``_candidates``)."""
 
     def _candidates(self, i: int, u: int) -> list[int]:
         """Robot i's moves from u, best first: fixed for the whole search, so computed once."""
@@ -347,18 +346,11 @@ class JointPlanner:
         j = now[best]
         if j != self.nil and j != i and self._swap_required(i, j, u, best) and self._swap_possible(best, u):
             return j
-        d_i = self.dist[i]
         for w in self.graph.neighbours[u]:
             k = now[w]
             if k == self.nil or k == i or w == best:
                 continue
-            d_k = self.dist[k]
-            if d_k[best] >= d_k[u]:  # _swap_required's first test fails: its answer, without the call
-                if not (d_i[u] < d_i[best] and d_k[u] == 0):
-                    continue
-            elif not self._swap_required(k, i, u, best):
-                continue
-            if self._swap_possible(best, u):
+            if self._swap_required(k, i, u, best) and self._swap_possible(best, u):
                 return k
         return self.nil
 
@@ -418,16 +410,8 @@ class JointPlanner:
                     return None
                 q_to[who] = where
                 nxt[where] = who
-            nil, cands = self.nil, self._cands
             for i in node.order:
-                if q_to[i] != nil:
-                    continue
-                u = q_from[i]
-                best = cands.get((i, u))
-                if best is not None and best[0] == u and nxt[u] == nil:
-                    q_to[i] = u  # _pibt's first case (stay), without the call
-                    nxt[u] = i
-                elif not self._pibt(i, q_from, q_to):
+                if q_to[i] == self.nil and not self._pibt(i, q_from, q_to):
                     return None
             return tuple(q_to)
         finally:
@@ -462,7 +446,7 @@ class JointPlanner:
             q_to[i] = u
             self._next[u] = i
             return True
-        mate = self._swap_mate(i, u, cands) if self.swap and cands[0] != u else self.nil  # staying: no mate
+        mate = self._swap_mate(i, u, cands)
         if mate != self.nil:
             cands = cands[::-1]  # back out first, pulling the mate after (LaCAM2's swap)
         for k, v in enumerate(cands):
