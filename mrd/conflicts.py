@@ -85,7 +85,6 @@ def crossing(hi_c: Cell, hi_n: Cell, lo_c: Cell, lo_n: Cell) -> bool:
     return validate.crossing(hi_c, hi_n, lo_c, lo_n)
 
 
-
 def collides(moves: list[tuple[Cell, Cell]]) -> bool:
     """Whether ``mrd.validate.step_collisions(moves)`` finds any pair, without listing them: the cheap
     test MR-D* Lite's guard runs over every robot each step (collisions are rare; the pairs, in order,

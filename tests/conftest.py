@@ -72,7 +72,8 @@ def _shared_fixtures(path: Any) -> frozenset[str]:
     import ast
 
     try:
-        tree = ast.parse(path.read_text())
+        text = path.read_text()
+        tree = ast.parse(text)
     except (OSError, SyntaxError):
         return frozenset()
     names = set()
@@ -82,7 +83,7 @@ def _shared_fixtures(path: Any) -> frozenset[str]:
                 scope = [k.value for k in getattr(dec, "keywords", []) if k.arg == "scope"]
                 if any(isinstance(v, ast.Constant) and v.value in SHARED_SCOPES for v in scope):
                     names.add(node.name)
-    if "getfixturevalue" in path.read_text():  # fetched by name at run time: any test with `request`
+    if "getfixturevalue" in text:  # fetched by name at run time: any test with `request`
         names.add("request")
     return frozenset(names)
 
@@ -92,8 +93,6 @@ def pytest_collection_modifyitems(config: Any, items: list[Any]) -> None:
     the fixture is built once; every other test is handed out one by one, which keeps both workers busy to
     the end. A file whose shared fixture is cheap beside its tests says ``SPREAD_OVER_WORKERS = True``
     (each worker then builds it once)."""
-    import pytest
-
     shared: dict[Any, frozenset[str]] = {}
     for item in items:
         path = item.path
