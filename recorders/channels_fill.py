@@ -49,7 +49,11 @@ def fill_cells(width: int, n: int, robots: npt.NDArray[np.int64], xs: npt.NDArra
 def fill_image(width: int, height: int, n: int, robots: npt.NDArray[np.int64], xs: npt.NDArray[np.int64],
                ys: npt.NDArray[np.int64]) -> npt.NDArray[np.unsignedinteger]:  # fmt: skip
     """The ``[y, x]`` class ids of one step's AUVs (``fill_cells``; 0 where none)."""
-    cells, classes = fill_cells(width, n, robots, xs, ys)
+    return _image(width, height, n, *fill_cells(width, n, robots, xs, ys))
+
+
+def _image(width: int, height: int, n: int, cells: npt.NDArray[np.int64],
+           classes: npt.NDArray[np.int64]) -> npt.NDArray[np.unsignedinteger]:  # fmt: skip
     image = np.zeros(width * height, dtype=fill_dtype(n))
     image[cells] = classes
     return image.reshape(height, width)
@@ -89,10 +93,8 @@ class AuvFill:
                                     np.asarray(xs, np.int64), np.asarray(ys, np.int64))  # fmt: skip
         if np.array_equal(cells, self.last[0]) and np.array_equal(classes, self.last[1]):
             return
-        image = np.zeros(info.width * info.height, dtype=fill_dtype(info.n))
-        image[cells] = classes
         self.steps.append(step)
-        self.images.append(image.tobytes())
+        self.images.append(_image(info.width, info.height, info.n, cells, classes).tobytes())
         self.last = (cells, classes)
 
     def columns(self) -> list[Columns]:
